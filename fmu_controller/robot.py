@@ -1,0 +1,281 @@
+"""Robot descriptions: the one URDF loader used by the controller FMU and the plant.
+
+A URDF file is the single source of truth for a robot.  This module reads it into an
+immutable :class:`RobotModel` (Pinocchio-style: the model is fixed, per-call data lives
+elsewhere) that both the C code generator of the FMU and the Exudyn plant build from.
+
+Conventions (see ``docs/conventions.md``):
+
+* Only ``revolute``, ``continuous``, ``prismatic`` and ``fixed`` joints are supported; the
+  tree has a fixed base (the URDF root link).
+* Movable joints are numbered in file order; this order is the order of ``q``.
+* Fixed joints are merged into their parent: a fixed child's inertia is added to the
+  parent body, and its frame becomes a fixed offset on the parent.
+* Contact frames are massless links attached by a fixed joint whose link name starts with
+  ``rigid_contact_`` (a hand grasp transmitting force and torque, 6 rows of ``x``) or
+  ``point_contact_`` (a fingertip transmitting force only, 3 rows).  Contacts are ordered as
+  they appear in the file.  All contacts of one robot must be of the same kind.
+
+Each movable joint ``i`` has a frame attached to its child body.  Its pose relative to its
+parent joint's frame (or the base frame) at ``q_i = 0`` is ``(origin_R, origin_p)``; the joint
+then rotates about (or slides along) ``axis`` expressed in its own frame.  Body inertial data
+(mass, centre of mass, rotational inertia about the COM) are expressed in the joint frame.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+__all__ = [
+    "ROBOTS_DIR",
+    "SHIPPED_ROBOTS",
+    "Joint",
+    "Contact",
+    "RobotModel",
+    "load_robot",
+    "robot_urdf_path",
+    "rpy_to_matrix",
+]
+
+ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
+#: Robots shipped with the package, by name (``robots/<name>.urdf``).
+SHIPPED_ROBOTS: tuple[str, ...] = ("two_arm_humanoid", "three_finger_hand")
+
+RIGID_PREFIX = "rigid_contact_"
+POINT_PREFIX = "point_contact_"
+
+
+def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
+    """URDF roll-pitch-yaw (fixed axes x, y, z) to a rotation matrix ``Rz @ Ry @ Rx``."""
+    r, p, y = rpy
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A movable joint and the rigid body it carries (everything merged up to the next joint)."""
+
+    name: str
+    child_link: str
+    parent: int  #: index of the parent joint, -1 for the base
+    kind: str  #: "revolute" or "prismatic"
+    origin_R: np.ndarray  #: 3x3, joint frame at q=0 relative to the parent joint frame
+    origin_p: np.ndarray  #: 3, joint frame origin in the parent joint frame
+    axis: np.ndarray  #: 3, unit axis in the joint frame
+    mass: float
+    com: np.ndarray  #: 3, centre of mass in the joint frame
+    inertia: np.ndarray  #: 3x3, rotational inertia about the COM, joint-frame axes
+    lower: float
+    upper: float
+    effort: float
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact frame: a fixed offset on the body of joint ``parent``."""
+
+    name: str
+    kind: str  #: "rigid" (6 rows) or "point" (3 rows)
+    parent: int
+    R: np.ndarray  #: 3x3, contact frame relative to the parent joint frame
+    p: np.ndarray  #: 3, contact point in the parent joint frame
+
+    @property
+    def rows(self) -> int:
+        return 6 if self.kind == "rigid" else 3
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """Immutable kinematic tree read from a URDF."""
+
+    name: str
+    urdf_path: Path
+    joints: tuple[Joint, ...]
+    contacts: tuple[Contact, ...]
+    gravity: np.ndarray  #: world gravity, m/s^2
+
+    @property
+    def nq(self) -> int:
+        return len(self.joints)
+
+    @property
+    def n_contacts(self) -> int:
+        return len(self.contacts)
+
+    @property
+    def contact_kind(self) -> str:
+        return self.contacts[0].kind if self.contacts else "rigid"
+
+    @property
+    def contact_rows(self) -> int:
+        """Rows of x per contact: 6 for a hand grasp, 3 for a point contact."""
+        return self.contacts[0].rows if self.contacts else 6
+
+    @property
+    def nx(self) -> int:
+        """Rows of x (and of the contact wrench vector f)."""
+        return self.n_contacts * self.contact_rows
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name for j in self.joints]
+
+    @property
+    def grasp(self) -> str:
+        """Default grasp type of the robot: ``two_hand`` or ``three_finger``."""
+        return "two_hand" if self.contact_kind == "rigid" else "three_finger"
+
+
+def robot_urdf_path(robot: str | Path) -> Path:
+    """Path of a shipped robot by name, or the given URDF path."""
+    p = Path(robot)
+    if p.suffix.lower() == ".urdf":
+        if not p.is_file():
+            raise FileNotFoundError(f"URDF file not found: {p}")
+        return p
+    if str(robot) not in SHIPPED_ROBOTS:
+        raise ValueError(
+            f"unknown robot {robot!r}: use one of {', '.join(SHIPPED_ROBOTS)} or a path to a .urdf file"
+        )
+    return ROBOTS_DIR / f"{robot}.urdf"
+
+
+def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
+    if text is None:
+        return np.full(n, default, dtype=float)
+    vals = [float(v) for v in text.split()]
+    if len(vals) != n:
+        raise ValueError(f"expected {n} numbers, got {text!r}")
+    return np.array(vals, dtype=float)
+
+
+def _origin(el: ET.Element | None) -> tuple[np.ndarray, np.ndarray]:
+    if el is None:
+        return np.eye(3), np.zeros(3)
+    return rpy_to_matrix(_floats(el.get("rpy"), 3)), _floats(el.get("xyz"), 3)
+
+
+def _inertial(link: ET.Element) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass, COM and inertia about the COM, all in the link frame."""
+    inert = link.find("inertial")
+    if inert is None:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    R, p = _origin(inert.find("origin"))
+    m_el = inert.find("mass")
+    mass = float(m_el.get("value", "0")) if m_el is not None else 0.0
+    i_el = inert.find("inertia")
+    I = np.zeros((3, 3))
+    if i_el is not None:
+        g = lambda k: float(i_el.get(k, "0"))  # noqa: E731
+        I = np.array([[g("ixx"), g("ixy"), g("ixz")], [g("ixy"), g("iyy"), g("iyz")], [g("ixz"), g("iyz"), g("izz")]])
+    return mass, p, R @ I @ R.T
+
+
+def _combine(m1, c1, I1, m2, c2, I2):
+    """Combine two rigid bodies given in the same frame (parallel-axis theorem)."""
+    m = m1 + m2
+    if m <= 0.0:
+        return 0.0, np.zeros(3), I1 + I2
+    c = (m1 * c1 + m2 * c2) / m
+
+    def shift(mi, ci, Ii):
+        d = ci - c
+        return Ii + mi * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
+
+    return m, c, shift(m1, c1, I1) + shift(m2, c2, I2)
+
+
+def load_robot(robot: str | Path) -> RobotModel:
+    """Load a shipped robot by name or any URDF file into a :class:`RobotModel`.
+
+    Raises ``ValueError`` with the file name for anything the loader does not support.
+    """
+    path = robot_urdf_path(robot)
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise ValueError(f"{path}: not valid XML: {exc}") from exc
+    links = {l.get("name"): l for l in root.findall("link")}
+    jels = root.findall("joint")
+    children = {j.find("child").get("link") for j in jels}
+    roots = [n for n in links if n not in children]
+    if len(roots) != 1:
+        raise ValueError(f"{path}: expected exactly one root link, found {roots}")
+
+    # Each link is attached to (owner joint index, R, p) relative to the owner joint frame.
+    attach: dict[str, tuple[int, np.ndarray, np.ndarray]] = {roots[0]: (-1, np.eye(3), np.zeros(3))}
+    bodies: dict[int, list] = {}  # joint index -> [mass, com, I]
+    joints: list[dict] = []
+    contacts: list[Contact] = []
+    pending = list(jels)
+    # Process in file order, but a joint needs its parent link attached first.
+    while pending:
+        progressed = False
+        for j in list(pending):
+            parent = j.find("parent").get("link")
+            if parent not in attach:
+                continue
+            pending.remove(j)
+            progressed = True
+            child = j.find("child").get("link")
+            kind = j.get("type")
+            owner, Rpo, ppo = attach[parent]
+            Rj, pj = _origin(j.find("origin"))
+            # joint origin expressed in the owner's joint frame
+            R_in_owner, p_in_owner = Rpo @ Rj, Rpo @ pj + ppo
+            if kind == "fixed":
+                attach[child] = (owner, R_in_owner, p_in_owner)
+                if child.startswith(RIGID_PREFIX) or child.startswith(POINT_PREFIX):
+                    if owner < 0:
+                        raise ValueError(f"{path}: contact {child} is fixed to the base")
+                    contacts.append(
+                        Contact(child, "rigid" if child.startswith(RIGID_PREFIX) else "point", owner, R_in_owner, p_in_owner)
+                    )
+            elif kind in ("revolute", "continuous", "prismatic"):
+                idx = len(joints)
+                axis = _floats(j.find("axis").get("xyz") if j.find("axis") is not None else "1 0 0", 3)
+                nrm = np.linalg.norm(axis)
+                if nrm == 0:
+                    raise ValueError(f"{path}: joint {j.get('name')} has a zero axis")
+                lim = j.find("limit")
+                lower = float(lim.get("lower", "-inf")) if lim is not None and kind != "continuous" else -math.inf
+                upper = float(lim.get("upper", "inf")) if lim is not None and kind != "continuous" else math.inf
+                effort = float(lim.get("effort", "inf")) if lim is not None else math.inf
+                joints.append(
+                    dict(name=j.get("name"), child_link=child, parent=owner,
+                         kind="prismatic" if kind == "prismatic" else "revolute",
+                         origin_R=R_in_owner, origin_p=p_in_owner, axis=axis / nrm,
+                         lower=lower, upper=upper, effort=effort)
+                )
+                attach[child] = (idx, np.eye(3), np.zeros(3))
+                bodies[idx] = [0.0, np.zeros(3), np.zeros((3, 3))]
+            else:
+                raise ValueError(f"{path}: joint {j.get('name')} has unsupported type {kind!r}")
+            # inertia of the child link, moved into its owner joint frame
+            m, c, I = _inertial(links[child])
+            own, Rl, pl = attach[child]
+            if own >= 0 and (m > 0 or np.any(I)):
+                b = bodies[own]
+                bodies[own] = list(_combine(b[0], b[1], b[2], m, Rl @ c + pl, Rl @ I @ Rl.T))
+        if not progressed:
+            raise ValueError(f"{path}: joints {[j.get('name') for j in pending]} are not connected to the root")
+    kinds = {c.kind for c in contacts}
+    if len(kinds) > 1:
+        raise ValueError(f"{path}: mixes rigid_contact_ and point_contact_ frames; use one kind per robot")
+    frozen = tuple(
+        Joint(mass=bodies[i][0], com=bodies[i][1], inertia=bodies[i][2], **jd) for i, jd in enumerate(joints)
+    )
+    return RobotModel(
+        name=root.get("name", path.stem), urdf_path=path, joints=frozen, contacts=tuple(contacts),
+        gravity=np.array([0.0, 0.0, -9.81]),
+    )

@@ -1,0 +1,149 @@
+"""The FMU's variables, declared once.
+
+Everything that names an FMU variable is generated from :data:`VARIABLES`:
+the FMI 2.0 and FMI 3.0 ``modelDescription.xml`` files and the C header ``model_vars.h``
+(the ``ModelVars`` struct that holds every variable, plus the value-reference table the
+generic FMI wrappers use).  Names are a contract with other tools: FMI 2 uses structured
+scalar names (``q[1]``, ``Mo[1,1]``), FMI 3 uses arrays of the same base names.
+
+Sizes are symbolic and resolved per robot:
+
+``nq``      number of joints
+``nx``      rows of x and of f: 6 per hand (rigid contact) or 3 per finger (point contact)
+``npairs``  contact pairs of the internal-force servo, nc (nc - 1) / 2
+``nc6``     6 * number of contacts (grasp offsets: position + rotation vector per contact)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence, Union
+
+import numpy as np
+
+from .robot import RobotModel
+
+__all__ = ["Var", "VARIABLES", "TASKS", "MJ_MODES", "E_METHODS", "resolve_shape", "start_values"]
+
+#: ``task`` parameter values.
+TASKS = {"full_pose": 1, "position_only": 2, "orientation_only": 3, "custom": 4}
+#: ``Mj_mode`` parameter values.
+MJ_MODES = {"robot_M": 0, "diagonal": 1}
+#: ``E_method`` parameter values.
+E_METHODS = {"explicit": 0, "numeric": 1}
+
+Dim = Union[int, str]
+Start = Union[float, int, Sequence[float], Callable[[RobotModel], Sequence[float]]]
+
+
+@dataclass(frozen=True)
+class Var:
+    """One FMU variable (scalar or array).
+
+    ``type`` is ``Real``, ``Integer`` or ``Boolean`` (FMI 3: Float64, Int32, Boolean).
+    ``causality`` is ``parameter``, ``input``, ``output`` or ``local``;
+    ``variability`` ``fixed``, ``tunable``, ``continuous`` or ``discrete``.
+    """
+
+    name: str
+    type: str
+    causality: str
+    variability: str
+    shape: tuple[Dim, ...] = ()
+    start: Start | None = 0.0
+    unit: str = ""
+    description: str = ""
+    min: float | None = None
+    max: float | None = None
+
+
+def _eye6(scale: Sequence[float]) -> Callable[[RobotModel], list[float]]:
+    return lambda robot: list(np.diag(scale).ravel())
+
+
+VARIABLES: tuple[Var, ...] = (
+    # ---- inputs -------------------------------------------------------------------
+    Var("q", "Real", "input", "continuous", ("nq",), 0.0, "rad", "joint positions"),
+    Var("qd", "Real", "input", "continuous", ("nq",), 0.0, "rad/s", "joint velocities"),
+    Var("f", "Real", "input", "continuous", ("nx",), 0.0, "",
+        "contact wrenches applied ON the object by each contact, world frame, torque about the contact point: "
+        "(f1, t1, f2, t2) [N, N.m] for hands, (f1, f2, f3) [N] for fingers"),
+    Var("q_ref", "Real", "input", "continuous", ("nq",), 0.0, "rad", "joint position references of the secondary task"),
+    Var("y_ref", "Real", "input", "continuous", (6,), 0.0, "",
+        "object pose reference: position [m] and xyz Euler angles [rad] of the object frame"),
+    Var("F_ref", "Real", "input", "continuous", (6,), 0.0, "",
+        "desired external wrench on the object F* (force [N], moment about O [N.m]), world frame"),
+    Var("f_int_ref", "Real", "input", "continuous", ("npairs",), 0.0, "N",
+        "interaction (squeeze) force references f*_ij, pairs (1,2), (1,3), (2,3), ..."),
+    # ---- outputs ------------------------------------------------------------------
+    Var("tau", "Real", "output", "continuous", ("nq",), 0.0, "N.m", "commanded joint torques"),
+    Var("qdd_cmd", "Real", "output", "continuous", ("nq",), 0.0, "rad/s2", "commanded joint accelerations q_dd*"),
+    Var("y_est", "Real", "output", "continuous", (6,), 0.0, "",
+        "estimated object pose: position [m] and xyz Euler angles [rad]"),
+    Var("yd_est", "Real", "output", "continuous", (6,), 0.0, "", "estimated object twist (v [m/s], w [rad/s]), eq. (19)"),
+    Var("F_est", "Real", "output", "continuous", (6,), 0.0, "", "estimated external wrench on the object, eq. (18)"),
+    Var("dy", "Real", "output", "continuous", (6,), 0.0, "",
+        "object pose error: position [m] and rotation vector of R R*^T [rad]"),
+    Var("f_int", "Real", "output", "continuous", ("npairs",), 0.0, "N", "measured interaction forces f_ij"),
+    Var("jhat_rank", "Integer", "output", "discrete", (), 0, "", "numerical rank of J_hat"),
+    Var("jhat_rows", "Integer", "output", "discrete", (), 0, "", "rows of J_hat, 6n+p-6 (hands) or 3n+p-6 (fingers)"),
+    Var("jhat_cond", "Real", "output", "continuous", (), 0.0, "", "condition number of J_hat (sigma_max / sigma_min)"),
+    Var("jhat_sigma_min", "Real", "output", "continuous", (), 0.0, "", "smallest singular value of J_hat"),
+    # ---- parameters: primary task -------------------------------------------------
+    Var("task", "Integer", "parameter", "fixed", (), 2, "",
+        "task selection S: 1 full pose, 2 position only, 3 orientation only, 4 custom (task_mask)", 1, 4),
+    Var("task_mask", "Integer", "parameter", "fixed", (6,), 1, "",
+        "custom selection (task = 4): 1 selects (vx, vy, vz, wx, wy, wz) entry", 0, 1),
+    Var("E_method", "Integer", "parameter", "fixed", (), 0, "",
+        "annihilator E: 0 explicit form of sec. IV where one exists (else numeric), 1 always numeric", 0, 1),
+    Var("Mo", "Real", "parameter", "tunable", (6, 6), _eye6([1, 1, 1, 1, 1, 1]), "",
+        "object impedance inertia (symmetric positive definite)"),
+    Var("Bo", "Real", "parameter", "tunable", (6, 6), _eye6([30, 30, 30, 3, 3, 3]), "",
+        "object impedance damping (symmetric positive semidefinite)"),
+    Var("Ko", "Real", "parameter", "tunable", (6, 6), _eye6([200, 200, 200, 5, 5, 5]), "",
+        "object impedance stiffness (symmetric positive semidefinite)"),
+    Var("use_object_weight", "Boolean", "parameter", "fixed", (), True, "",
+        "subtract the object weight m g_hat in the wrench estimate (18)"),
+    Var("object_mass", "Real", "parameter", "tunable", (), 2.0, "kg", "object mass m for (18)", 0.0),
+    Var("object_com", "Real", "parameter", "tunable", (3,), 0.0, "m",
+        "object centre of mass relative to the reference point O, object frame"),
+    # ---- parameters: secondary task -----------------------------------------------
+    Var("Mj_mode", "Integer", "parameter", "fixed", (), 0, "",
+        "joint impedance inertia: 0 the robot's own M(q), 1 diag(Mj_diag)", 0, 1),
+    Var("Mj_diag", "Real", "parameter", "tunable", ("nq",), 1.0, "kg.m2", "diagonal Mj when Mj_mode = 1", 0.0),
+    Var("Bj", "Real", "parameter", "tunable", ("nq",), 20.0, "N.m.s/rad", "joint impedance damping (diagonal)", 0.0),
+    Var("Kj", "Real", "parameter", "tunable", ("nq",), 0.0, "N.m/rad", "joint impedance stiffness (diagonal)", 0.0),
+    # ---- parameters: internal force servo -----------------------------------------
+    Var("kP", "Real", "parameter", "tunable", (), 0.2, "m/(s2.N)", "internal-force servo proportional gain (15)", 0.0),
+    Var("kI", "Real", "parameter", "tunable", (), 0.0, "m/(s3.N)", "internal-force servo integral gain (15)", 0.0),
+    # ---- parameters: grasp --------------------------------------------------------
+    Var("grasp_offsets_given", "Boolean", "parameter", "fixed", (), False, "",
+        "false: capture the contact-to-object offsets at initialization; true: use grasp_offset"),
+    Var("grasp_offset", "Real", "parameter", "fixed", ("nc6",), 0.0, "",
+        "per contact: object frame origin [m] and rotation vector [rad] relative to the contact frame"),
+    # ---- parameters: numerics and limits ------------------------------------------
+    Var("pinv_sigma_min", "Real", "parameter", "tunable", (), 1e-3, "",
+        "singular values of J_hat below this are damped (regularised pseudoinverse)", 0.0),
+    Var("pinv_lambda_max", "Real", "parameter", "tunable", (), 1e-2, "",
+        "largest damping factor of the regularised pseudoinverse", 0.0),
+    Var("tau_max", "Real", "parameter", "tunable", ("nq",), 0.0, "N.m", "joint torque limits |tau_i| <= tau_max_i (0: none)", 0.0),
+    Var("gravity", "Real", "parameter", "fixed", (3,), lambda robot: list(robot.gravity), "m/s2", "gravity vector, world frame"),
+)
+
+
+def resolve_shape(var: Var, robot: RobotModel) -> tuple[int, ...]:
+    """Concrete dimensions of ``var`` for ``robot``."""
+    nc = robot.n_contacts
+    sizes = {"nq": robot.nq, "nx": robot.nx, "npairs": nc * (nc - 1) // 2, "nc6": 6 * nc}
+    return tuple(sizes[d] if isinstance(d, str) else int(d) for d in var.shape)
+
+
+def start_values(var: Var, robot: RobotModel) -> list:
+    """Flat (row-major) start values of ``var`` for ``robot``."""
+    n = int(np.prod(resolve_shape(var, robot))) if var.shape else 1
+    s = var.start(robot) if callable(var.start) else var.start
+    if isinstance(s, (list, tuple, np.ndarray)):
+        vals = list(s)
+        if len(vals) != n:
+            raise ValueError(f"start of {var.name} has {len(vals)} values, expected {n}")
+        return vals
+    return [s] * n
