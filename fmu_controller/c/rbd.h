@@ -16,8 +16,14 @@ typedef struct {
     double ab[ROBOT_NQ][3]; /* angular acceleration of each body for qdd = 0            */
     double lb[ROBOT_NQ][3]; /* linear acceleration of each joint frame origin, qdd = 0  */
     double q[ROBOT_NQ], qd[ROBOT_NQ];
+    /* added for the dynamics (filled by rbd_forward as well): */
+    double rc[ROBOT_NQ][3];  /* world vector from joint frame origin to body COM        */
+    double com[ROBOT_NQ][3]; /* world position of each body's COM                       */
+    double Iw[ROBOT_NQ][9];  /* body rotational inertia about its COM, world axes       */
 } RbdData;
 
+/* sizeof(RbdData), for callers that hold the data through a foreign interface (tests). */
+unsigned long rbd_data_size(void);
 /* Forward kinematics and velocities (and qdd = 0 accelerations) for q, qd. */
 void rbd_forward(const double *q, const double *qd, RbdData *d);
 /* World pose of contact frame c (after rbd_forward). */

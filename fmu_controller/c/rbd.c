@@ -1,0 +1,374 @@
+/* The controller's own rigid-body model (see rbd.h).
+ *
+ * Formulation: everything in world coordinates.  Joints are numbered so that a parent
+ * always precedes its children (fmu_controller/robot.py guarantees parent < child), so
+ * forward passes run i = 0..NQ-1 and backward passes i = NQ-1..0.
+ *
+ * Joint i's frame: T_i = T_parent * (R0, p0) * Rot(axis, q_i)   (revolute)
+ *                  T_i = T_parent * (R0, p0) * Trans(axis q_i)   (prismatic)
+ * Body i (everything rigidly attached to joint i's frame) has mass, COM and inertia about
+ * the COM given in that frame.
+ *
+ * Velocities (world frame):  w_i = w_p + z_i qd_i (revolute),  v_i = velocity of the origin
+ * p_i.  Accelerations for qdd = 0 (classical, i.e. second time derivative of a point):
+ *   revolute:  ab_i = ab_p + w_p x z_i qd_i,
+ *              lb_i = lb_p + ab_p x r + w_p x (w_p x r),            r = p_i - p_p
+ *   prismatic: ab_i = ab_p,
+ *              lb_i = lb_p + ab_p x r + w_p x (w_p x r) + 2 w_p x z_i qd_i.
+ *
+ * M by the composite-rigid-body algorithm with spatial inertias referred to the world
+ * origin; c by Newton-Euler (qdd = 0, gravity as given) with moments about the world
+ * origin.  No heap, no recursion. */
+#include "rbd.h"
+
+#include <math.h>
+#include <string.h>
+
+/* ---- 3-vector / 3x3 helpers (row-major) ------------------------------------------------ */
+
+static void cross3(const double a[3], const double b[3], double out[3])
+{
+    const double x = a[1] * b[2] - a[2] * b[1];
+    const double y = a[2] * b[0] - a[0] * b[2];
+    const double z = a[0] * b[1] - a[1] * b[0];
+    out[0] = x;
+    out[1] = y;
+    out[2] = z;
+}
+
+static double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* C = A B */
+static void mul33(const double A[9], const double B[9], double C[9])
+{
+    int i;
+    for (i = 0; i < 3; ++i) {
+        const double a0 = A[3 * i], a1 = A[3 * i + 1], a2 = A[3 * i + 2];
+        C[3 * i] = a0 * B[0] + a1 * B[3] + a2 * B[6];
+        C[3 * i + 1] = a0 * B[1] + a1 * B[4] + a2 * B[7];
+        C[3 * i + 2] = a0 * B[2] + a1 * B[5] + a2 * B[8];
+    }
+}
+
+/* y = A x */
+static void mul3v(const double A[9], const double x[3], double y[3])
+{
+    const double y0 = A[0] * x[0] + A[1] * x[1] + A[2] * x[2];
+    const double y1 = A[3] * x[0] + A[4] * x[1] + A[5] * x[2];
+    const double y2 = A[6] * x[0] + A[7] * x[1] + A[8] * x[2];
+    y[0] = y0;
+    y[1] = y1;
+    y[2] = y2;
+}
+
+/* Rodrigues: rotation by angle q about the unit axis a */
+static void axis_rotation(const double a[3], double q, double R[9])
+{
+    const double s = sin(q), c = cos(q), v = 1.0 - c;
+    const double x = a[0], y = a[1], z = a[2];
+    R[0] = c + v * x * x;
+    R[1] = v * x * y - s * z;
+    R[2] = v * x * z + s * y;
+    R[3] = v * x * y + s * z;
+    R[4] = c + v * y * y;
+    R[5] = v * y * z - s * x;
+    R[6] = v * x * z - s * y;
+    R[7] = v * y * z + s * x;
+    R[8] = c + v * z * z;
+}
+
+unsigned long rbd_data_size(void)
+{
+    return (unsigned long)sizeof(RbdData);
+}
+
+/* ---- forward pass ---------------------------------------------------------------------- */
+
+void rbd_forward(const double *q, const double *qd, RbdData *d)
+{
+    static const double I3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    static const double zero3[3] = {0, 0, 0};
+    int i;
+    for (i = 0; i < ROBOT_NQ; ++i) {
+        const RobotJoint *jt = &robot_joints[i];
+        const int pa = jt->parent;
+        const double *Rp = pa >= 0 ? d->R[pa] : I3;
+        const double *pp = pa >= 0 ? d->p[pa] : zero3;
+        const double *wp = pa >= 0 ? d->w[pa] : zero3;
+        const double *vp = pa >= 0 ? d->v[pa] : zero3;
+        const double *abp = pa >= 0 ? d->ab[pa] : zero3;
+        const double *lbp = pa >= 0 ? d->lb[pa] : zero3;
+        double RpR0[9], r[3], t[3], zq[3];
+        const double qi = q[i], qdi = qd[i];
+        int k;
+
+        d->q[i] = qi;
+        d->qd[i] = qdi;
+        mul33(Rp, jt->R0, RpR0);
+        mul3v(RpR0, jt->axis, d->z[i]); /* world axis: unchanged by the joint's own motion */
+        if (jt->prismatic) {
+            double loc[3];
+            memcpy(d->R[i], RpR0, sizeof RpR0);
+            for (k = 0; k < 3; ++k) loc[k] = jt->p0[k];
+            mul3v(Rp, loc, r);
+            for (k = 0; k < 3; ++k) r[k] += d->z[i][k] * qi;
+        } else {
+            double Rq[9];
+            axis_rotation(jt->axis, qi, Rq);
+            mul33(RpR0, Rq, d->R[i]);
+            mul3v(Rp, jt->p0, r);
+        }
+        for (k = 0; k < 3; ++k) {
+            d->p[i][k] = pp[k] + r[k];
+            zq[k] = d->z[i][k] * qdi;
+        }
+        /* velocities */
+        cross3(wp, r, t);
+        if (jt->prismatic) {
+            for (k = 0; k < 3; ++k) {
+                d->w[i][k] = wp[k];
+                d->v[i][k] = vp[k] + t[k] + zq[k];
+            }
+        } else {
+            for (k = 0; k < 3; ++k) {
+                d->w[i][k] = wp[k] + zq[k];
+                d->v[i][k] = vp[k] + t[k];
+            }
+        }
+        /* accelerations for qdd = 0 */
+        {
+            double a1[3], a2[3], wzq[3];
+            cross3(abp, r, a1);
+            cross3(wp, t, a2); /* w_p x (w_p x r) */
+            cross3(wp, zq, wzq);
+            if (jt->prismatic) {
+                for (k = 0; k < 3; ++k) {
+                    d->ab[i][k] = abp[k];
+                    d->lb[i][k] = lbp[k] + a1[k] + a2[k] + 2.0 * wzq[k];
+                }
+            } else {
+                for (k = 0; k < 3; ++k) {
+                    d->ab[i][k] = abp[k] + wzq[k];
+                    d->lb[i][k] = lbp[k] + a1[k] + a2[k];
+                }
+            }
+        }
+        /* body COM and inertia in world coordinates */
+        {
+            double rc[3], tmp[9];
+            const double *Ri = d->R[i];
+            mul3v(Ri, jt->com, rc);
+            for (k = 0; k < 3; ++k) {
+                d->rc[i][k] = rc[k];
+                d->com[i][k] = d->p[i][k] + rc[k];
+            }
+            /* Iw = R I R^T */
+            mul33(Ri, jt->I, tmp);
+            {
+                int a, b;
+                for (a = 0; a < 3; ++a)
+                    for (b = a; b < 3; ++b) {
+                        const double v = tmp[3 * a] * Ri[3 * b] + tmp[3 * a + 1] * Ri[3 * b + 1] +
+                                         tmp[3 * a + 2] * Ri[3 * b + 2];
+                        d->Iw[i][3 * a + b] = v;
+                        d->Iw[i][3 * b + a] = v;
+                    }
+            }
+        }
+    }
+}
+
+/* ---- contacts -------------------------------------------------------------------------- */
+
+static int contact_ok(int c)
+{
+    return c >= 0 && c < ROBOT_NC;
+}
+
+void rbd_contact_pose(const RbdData *d, int c, double R[9], double p[3])
+{
+    const RobotContact *ct;
+    const double *Rb;
+    double r[3];
+    int k;
+    if (!contact_ok(c)) {
+        static const double I3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+        memcpy(R, I3, sizeof I3);
+        p[0] = p[1] = p[2] = 0.0;
+        return;
+    }
+    ct = &robot_contacts[c];
+    Rb = d->R[ct->parent];
+    mul33(Rb, ct->R, R);
+    mul3v(Rb, ct->p, r);
+    for (k = 0; k < 3; ++k) p[k] = d->p[ct->parent][k] + r[k];
+}
+
+void rbd_contact_jacobian(const RbdData *d, int c, double *J)
+{
+    const int rows = ROBOT_CROWS;
+    double pc[3], r[3];
+    int j, k;
+    memset(J, 0, sizeof(double) * (size_t)rows * ROBOT_NQ);
+    if (!contact_ok(c)) return;
+    {
+        const RobotContact *ct = &robot_contacts[c];
+        mul3v(d->R[ct->parent], ct->p, r);
+        for (k = 0; k < 3; ++k) pc[k] = d->p[ct->parent][k] + r[k];
+        for (j = ct->parent; j >= 0; j = robot_joints[j].parent) {
+            const double *z = d->z[j];
+            if (robot_joints[j].prismatic) {
+                for (k = 0; k < 3; ++k) J[k * ROBOT_NQ + j] = z[k];
+            } else {
+                double dpos[3], lin[3];
+                for (k = 0; k < 3; ++k) dpos[k] = pc[k] - d->p[j][k];
+                cross3(z, dpos, lin);
+                for (k = 0; k < 3; ++k) J[k * ROBOT_NQ + j] = lin[k];
+                if (rows == 6)
+                    for (k = 0; k < 3; ++k) J[(3 + k) * ROBOT_NQ + j] = z[k];
+            }
+        }
+    }
+}
+
+void rbd_contact_jdot_qd(const RbdData *d, int c, double *out)
+{
+    int k;
+    for (k = 0; k < ROBOT_CROWS; ++k) out[k] = 0.0;
+    if (!contact_ok(c)) return;
+    {
+        const RobotContact *ct = &robot_contacts[c];
+        const int b = ct->parent;
+        double r[3], t[3], a1[3], a2[3];
+        mul3v(d->R[b], ct->p, r);
+        cross3(d->w[b], r, t);
+        cross3(d->ab[b], r, a1);
+        cross3(d->w[b], t, a2);
+        for (k = 0; k < 3; ++k) out[k] = d->lb[b][k] + a1[k] + a2[k];
+        if (ROBOT_CROWS == 6)
+            for (k = 0; k < 3; ++k) out[3 + k] = d->ab[b][k];
+    }
+}
+
+/* ---- dynamics -------------------------------------------------------------------------- */
+
+/* Spatial inertia referred to the world origin O:
+ *   m, h = m c (first moment), Io = Ic - m [c]x [c]x  (rotational inertia about O).
+ * For a motion (w, vO) (vO: velocity of the body point at O) the momentum is
+ *   linear  m vO + w x h,   angular (about O)  Io w + h x vO. */
+typedef struct {
+    double m;
+    double h[3];
+    double Io[9];
+} SpInertia;
+
+void rbd_mass_matrix(const RbdData *d, double *M)
+{
+    SpInertia C[ROBOT_NQ];
+    int i, j, k;
+    /* body inertias about O */
+    for (i = 0; i < ROBOT_NQ; ++i) {
+        const double m = robot_joints[i].mass;
+        const double *c = d->com[i];
+        const double *Ic = d->Iw[i];
+        const double cc = dot3(c, c);
+        SpInertia *s = &C[i];
+        s->m = m;
+        for (k = 0; k < 3; ++k) s->h[k] = m * c[k];
+        /* -[c]x[c]x = |c|^2 I - c c^T */
+        s->Io[0] = Ic[0] + m * (cc - c[0] * c[0]);
+        s->Io[4] = Ic[4] + m * (cc - c[1] * c[1]);
+        s->Io[8] = Ic[8] + m * (cc - c[2] * c[2]);
+        s->Io[1] = s->Io[3] = Ic[1] - m * c[0] * c[1];
+        s->Io[2] = s->Io[6] = Ic[2] - m * c[0] * c[2];
+        s->Io[5] = s->Io[7] = Ic[5] - m * c[1] * c[2];
+    }
+    /* composite inertias: add each subtree into its parent */
+    for (i = ROBOT_NQ - 1; i >= 0; --i) {
+        const int pa = robot_joints[i].parent;
+        if (pa >= 0) {
+            C[pa].m += C[i].m;
+            for (k = 0; k < 3; ++k) C[pa].h[k] += C[i].h[k];
+            for (k = 0; k < 9; ++k) C[pa].Io[k] += C[i].Io[k];
+        }
+    }
+    memset(M, 0, sizeof(double) * ROBOT_NQ * ROBOT_NQ);
+    for (i = 0; i < ROBOT_NQ; ++i) {
+        /* motion subspace of joint i about O: (w, vO) */
+        double w[3], vO[3], fl[3], fa[3], t[3];
+        const SpInertia *s = &C[i];
+        if (robot_joints[i].prismatic) {
+            w[0] = w[1] = w[2] = 0.0;
+            for (k = 0; k < 3; ++k) vO[k] = d->z[i][k];
+        } else {
+            for (k = 0; k < 3; ++k) w[k] = d->z[i][k];
+            cross3(d->p[i], w, vO); /* velocity at O of a rotation about the axis through p_i */
+        }
+        /* force of composite body i for that motion */
+        cross3(w, s->h, t);
+        for (k = 0; k < 3; ++k) fl[k] = s->m * vO[k] + t[k];
+        mul3v(s->Io, w, fa);
+        cross3(s->h, vO, t);
+        for (k = 0; k < 3; ++k) fa[k] += t[k];
+        /* project on the motion subspaces of i and its ancestors */
+        for (j = i; j >= 0; j = robot_joints[j].parent) {
+            double v;
+            if (robot_joints[j].prismatic) {
+                v = dot3(d->z[j], fl);
+            } else {
+                double vOj[3];
+                cross3(d->p[j], d->z[j], vOj);
+                v = dot3(d->z[j], fa) + dot3(vOj, fl);
+            }
+            M[i * ROBOT_NQ + j] = v;
+            M[j * ROBOT_NQ + i] = v;
+        }
+    }
+}
+
+void rbd_bias_forces(const RbdData *d, const double gravity[3], double *c)
+{
+    double F[ROBOT_NQ][3]; /* subtree force transmitted through joint i               */
+    double N[ROBOT_NQ][3]; /* subtree moment about the world origin                   */
+    int i, k;
+    for (i = 0; i < ROBOT_NQ; ++i) {
+        const double m = robot_joints[i].mass;
+        const double *w = d->w[i];
+        const double *rc = d->rc[i];
+        double ac[3], t[3], t2[3], Iw_w[3], Ia[3], n[3];
+        /* COM acceleration (qdd = 0) */
+        cross3(d->ab[i], rc, t);
+        cross3(w, rc, t2);
+        cross3(w, t2, ac);
+        for (k = 0; k < 3; ++k) {
+            ac[k] += d->lb[i][k] + t[k];
+            F[i][k] = m * (ac[k] - gravity[k]);
+        }
+        /* Euler: n_c = Ic ab + w x (Ic w), then moment about O: n_c + c x f */
+        mul3v(d->Iw[i], w, Iw_w);
+        mul3v(d->Iw[i], d->ab[i], Ia);
+        cross3(w, Iw_w, n);
+        cross3(d->com[i], F[i], t);
+        for (k = 0; k < 3; ++k) N[i][k] = Ia[k] + n[k] + t[k];
+    }
+    for (i = ROBOT_NQ - 1; i >= 0; --i) {
+        const int pa = robot_joints[i].parent;
+        if (robot_joints[i].prismatic) {
+            c[i] = dot3(d->z[i], F[i]);
+        } else {
+            /* moment about p_i: N - p_i x F */
+            double pxF[3], Ni[3];
+            cross3(d->p[i], F[i], pxF);
+            for (k = 0; k < 3; ++k) Ni[k] = N[i][k] - pxF[k];
+            c[i] = dot3(d->z[i], Ni);
+        }
+        if (pa >= 0)
+            for (k = 0; k < 3; ++k) {
+                F[pa][k] += F[i][k];
+                N[pa][k] += N[i][k];
+            }
+    }
+}
