@@ -1,0 +1,669 @@
+/* The control law of the paper; see law.h for the decisions taken here. */
+#include <math.h>
+#include <string.h>
+
+#include "law.h"
+#include "linalg.h"
+
+#define NQ LAW_NQ
+#define NX LAW_NX
+#define NC LAW_NC
+
+/* ---- small helpers ------------------------------------------------------------------ */
+
+static void skew(const double a[3], double S[9]) {
+    S[0] = 0.0;   S[1] = -a[2]; S[2] = a[1];
+    S[3] = a[2];  S[4] = 0.0;   S[5] = -a[0];
+    S[6] = -a[1]; S[7] = a[0];  S[8] = 0.0;
+}
+
+static void cross(const double a[3], const double b[3], double c[3]) {
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+static double dotn(int n, const double *a, const double *b) {
+    double s = 0.0;
+    for (int i = 0; i < n; i++) s += a[i] * b[i];
+    return s;
+}
+
+/* C = A B, 3x3 */
+static void mat3_mul(const double A[9], const double B[9], double C[9]) {
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
+}
+/* C = A^T B */
+static void mat3_tmul(const double A[9], const double B[9], double C[9]) {
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            C[3 * i + j] = A[i] * B[j] + A[3 + i] * B[3 + j] + A[6 + i] * B[6 + j];
+}
+/* C = A B^T */
+static void mat3_mult(const double A[9], const double B[9], double C[9]) {
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            C[3 * i + j] = A[3 * i] * B[3 * j] + A[3 * i + 1] * B[3 * j + 1] + A[3 * i + 2] * B[3 * j + 2];
+}
+static void mat3_vec(const double A[9], const double x[3], double y[3]) {
+    for (int i = 0; i < 3; i++) y[i] = A[3 * i] * x[0] + A[3 * i + 1] * x[1] + A[3 * i + 2] * x[2];
+}
+static void mat3_tvec(const double A[9], const double x[3], double y[3]) {
+    for (int i = 0; i < 3; i++) y[i] = A[i] * x[0] + A[3 + i] * x[1] + A[6 + i] * x[2];
+}
+
+/* ---- rotations ---------------------------------------------------------------------- */
+
+void law_euler_xyz_to_R(const double e[3], double R[9]) {
+    double ca = cos(e[0]), sa = sin(e[0]), cb = cos(e[1]), sb = sin(e[1]), cc = cos(e[2]), sc = sin(e[2]);
+    R[0] = cb * cc;                R[1] = -cb * sc;               R[2] = sb;
+    R[3] = ca * sc + sa * sb * cc; R[4] = ca * cc - sa * sb * sc; R[5] = -sa * cb;
+    R[6] = sa * sc - ca * sb * cc; R[7] = sa * cc + ca * sb * sc; R[8] = ca * cb;
+}
+
+void law_R_to_euler_xyz(const double R[9], double e[3]) {
+    e[1] = atan2(R[2], sqrt(R[0] * R[0] + R[1] * R[1]));
+    if (fabs(R[0]) + fabs(R[1]) < 1e-12) { /* gimbal lock: b = +-pi/2, put all in a */
+        e[2] = 0.0;
+        e[0] = atan2(R[7], R[4]);
+    } else {
+        e[0] = atan2(-R[5], R[8]);
+        e[2] = atan2(-R[1], R[0]);
+    }
+}
+
+void law_rotvec(const double R[9], double v[3]) {
+    double w[3] = {0.5 * (R[7] - R[5]), 0.5 * (R[2] - R[6]), 0.5 * (R[3] - R[1])}; /* sin(t) a */
+    double s = sqrt(dot3(w, w));
+    double c = 0.5 * (R[0] + R[4] + R[8] - 1.0);
+    double t = atan2(s, c);
+    if (c > -0.5) { /* t < 120 deg: axis from the skew part, well conditioned */
+        double k = (s > 1e-12) ? t / s : 1.0 + t * t / 6.0;
+        for (int i = 0; i < 3; i++) v[i] = k * w[i];
+        return;
+    }
+    /* near pi: (R + R^T)/2 - c I = (1 - c) a a^T; take the largest column */
+    double B[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) B[3 * i + j] = 0.5 * (R[3 * i + j] + R[3 * j + i]) - (i == j ? c : 0.0);
+    int k = 0;
+    if (B[4] > B[0]) k = 1;
+    if (B[8] > B[3 * k + k]) k = 2;
+    double a[3] = {B[k], B[3 + k], B[6 + k]};
+    double n = sqrt(dot3(a, a));
+    if (n <= 0.0) { v[0] = v[1] = v[2] = 0.0; return; }
+    if (dot3(a, w) < 0.0) n = -n;
+    for (int i = 0; i < 3; i++) v[i] = t * a[i] / n;
+}
+
+void law_rotvec_to_R(const double v[3], double R[9]) {
+    double t = sqrt(dot3(v, v));
+    double a = (t > 1e-8) ? sin(t) / t : 1.0 - t * t / 6.0;
+    double b = (t > 1e-8) ? (1.0 - cos(t)) / (t * t) : 0.5 - t * t / 24.0;
+    double K[9], K2[9];
+    skew(v, K);
+    mat3_mul(K, K, K2);
+    for (int i = 0; i < 9; i++) R[i] = a * K[i] + b * K2[i] + ((i % 4) == 0 ? 1.0 : 0.0);
+}
+
+/* ---- object frame ------------------------------------------------------------------- */
+
+void law_triangle_frame(const double *pc, double R[9]) {
+    double x[3], d[3], z[3], y[3];
+    for (int i = 0; i < 3; i++) { x[i] = pc[3 + i] - pc[i]; d[i] = pc[6 + i] - pc[i]; }
+    cross(x, d, z);
+    double nx = sqrt(dot3(x, x)), nz = sqrt(dot3(z, z));
+    if (nx <= 0.0) nx = 1.0;
+    if (nz <= 0.0) nz = 1.0;
+    for (int i = 0; i < 3; i++) { x[i] /= nx; z[i] /= nz; }
+    cross(z, x, y);
+    for (int i = 0; i < 3; i++) { R[3 * i] = x[i]; R[3 * i + 1] = y[i]; R[3 * i + 2] = z[i]; }
+}
+
+/* frame that carries the offsets of contact i: contact frame (hands), triangle (fingers) */
+static const double *carrier_frame(int rigid, const double *Rc, int i, const double *Rtri) {
+    return rigid ? Rc + 9 * i : Rtri;
+}
+
+void law_capture_offsets(int rigid, int nc, const double *Rc, const double *pc,
+                         double *offset_p, double *offset_R) {
+    double pO[3] = {0.0, 0.0, 0.0}, RO[9], Rtri[9];
+    for (int i = 0; i < nc; i++)
+        for (int k = 0; k < 3; k++) pO[k] += pc[3 * i + k] / nc;
+    if (rigid) memcpy(RO, Rc, sizeof RO);
+    else law_triangle_frame(pc, Rtri), memcpy(RO, Rtri, sizeof RO);
+    for (int i = 0; i < nc; i++) {
+        const double *Rf = carrier_frame(rigid, Rc, i, Rtri);
+        double d[3] = {pO[0] - pc[3 * i], pO[1] - pc[3 * i + 1], pO[2] - pc[3 * i + 2]};
+        mat3_tvec(Rf, d, offset_p + 3 * i);
+        mat3_tmul(Rf, RO, offset_R + 9 * i);
+    }
+}
+
+void law_offsets_from_param(int nc, const double *grasp_offset, double *offset_p, double *offset_R) {
+    for (int i = 0; i < nc; i++) {
+        memcpy(offset_p + 3 * i, grasp_offset + 6 * i, 3 * sizeof(double));
+        law_rotvec_to_R(grasp_offset + 6 * i + 3, offset_R + 9 * i);
+    }
+}
+
+void law_object_pose(int rigid, int nc, const double *Rc, const double *pc,
+                     const double *offset_p, const double *offset_R, double R_O[9], double p_O[3]) {
+    double Rtri[9];
+    if (!rigid) law_triangle_frame(pc, Rtri);
+    p_O[0] = p_O[1] = p_O[2] = 0.0;
+    for (int i = 0; i < nc; i++) {
+        const double *Rf = carrier_frame(rigid, Rc, i, Rtri);
+        double d[3];
+        mat3_vec(Rf, offset_p + 3 * i, d);
+        for (int k = 0; k < 3; k++) p_O[k] += (pc[3 * i + k] + d[k]) / nc;
+    }
+    mat3_mul(carrier_frame(rigid, Rc, 0, Rtri), offset_R, R_O);
+}
+
+/* ---- selection, grasp matrix, annihilator ------------------------------------------- */
+
+int law_selection(int task, const int *task_mask, int mask[6]) {
+    int p = 0;
+    for (int i = 0; i < 6; i++) {
+        switch (task) {
+        case 1: mask[i] = 1; break;
+        case 2: mask[i] = i < 3; break;
+        case 3: mask[i] = i >= 3; break;
+        case 4: mask[i] = task_mask[i] != 0; break;
+        default: return -1;
+        }
+        p += mask[i];
+    }
+    return p;
+}
+
+void law_grasp_matrix(int rigid, int nc, const double *r, double *G) {
+    int rows = rigid ? 6 : 3, nx = rows * nc;
+    memset(G, 0, (size_t)nx * 6 * sizeof(double));
+    for (int i = 0; i < nc; i++) {
+        double S[9];
+        skew(r + 3 * i, S);
+        double *g = G + (size_t)rows * i * 6;
+        for (int a = 0; a < 3; a++) {
+            g[6 * a + a] = 1.0;
+            for (int b = 0; b < 3; b++) g[6 * a + 3 + b] = -S[3 * a + b];
+            if (rigid) g[6 * (3 + a) + 3 + a] = 1.0;
+        }
+    }
+}
+
+/* orthogonalise x (length m) against the rows of Q (nq x m) twice; returns the norm */
+static double orth_against(int m, int nq, const double *Q, double *x) {
+    for (int pass = 0; pass < 2; pass++)
+        for (int k = 0; k < nq; k++) {
+            double d = dotn(m, Q + (size_t)k * m, x);
+            for (int i = 0; i < m; i++) x[i] -= d * Q[(size_t)k * m + i];
+        }
+    return sqrt(dotn(m, x, x));
+}
+
+int law_left_null(int m, int k, const double *A, double *E) {
+    double Q[NX * NX];       /* orthonormal basis of range(A) then of the complement, as rows */
+    double W[NX * NX];       /* candidate residuals, as rows                               */
+    double x[NX], amax = 0.0;
+    int nr = 0;
+    if (m > NX) return -1;
+    for (int j = 0; j < k; j++) {
+        double n = 0.0;
+        for (int i = 0; i < m; i++) n += A[i * k + j] * A[i * k + j];
+        if (n > amax) amax = n;
+    }
+    amax = sqrt(amax);
+    for (int j = 0; j < k; j++) {
+        for (int i = 0; i < m; i++) x[i] = A[i * k + j];
+        double n = orth_against(m, nr, Q, x);
+        if (n > 1e-10 * amax && n > 0.0) {
+            for (int i = 0; i < m; i++) Q[(size_t)nr * m + i] = x[i] / n;
+            nr++;
+        }
+    }
+    /* complement: project the unit vectors, pick the largest residual each time */
+    for (int c = 0; c < m; c++) {
+        for (int i = 0; i < m; i++) W[(size_t)c * m + i] = (i == c);
+        orth_against(m, nr, Q, W + (size_t)c * m);
+    }
+    int used[NX] = {0};
+    int rows = 0, total = nr;
+    while (total < m) {
+        int best = -1;
+        double bn = 0.0;
+        for (int c = 0; c < m; c++) {
+            if (used[c]) continue;
+            double n = dotn(m, W + (size_t)c * m, W + (size_t)c * m);
+            if (n > bn) { bn = n; best = c; }
+        }
+        if (best < 0 || bn < 1e-20) break;
+        used[best] = 1;
+        memcpy(x, W + (size_t)best * m, (size_t)m * sizeof(double));
+        double n = orth_against(m, total, Q, x);
+        if (n < 1e-10) continue;
+        for (int i = 0; i < m; i++) Q[(size_t)total * m + i] = x[i] / n;
+        /* remove the new direction from the remaining candidates */
+        for (int c = 0; c < m; c++) {
+            if (used[c]) continue;
+            double d = dotn(m, Q + (size_t)total * m, W + (size_t)c * m);
+            for (int i = 0; i < m; i++) W[(size_t)c * m + i] -= d * Q[(size_t)total * m + i];
+        }
+        memcpy(E + (size_t)rows * m, Q + (size_t)total * m, (size_t)m * sizeof(double));
+        rows++;
+        total++;
+    }
+    return rows;
+}
+
+/* explicit three-finger, position-only E (13), with the pair of largest |r_i x r_j| as (1, 2) */
+static int E_three_finger_position(const double *r, double *E) {
+    static const int pairs[3][3] = {{0, 1, 2}, {0, 2, 1}, {1, 2, 0}};
+    double best = -1.0, n[3] = {0.0, 0.0, 0.0};
+    int bp = 0;
+    double scale = 0.0;
+    for (int i = 0; i < 3; i++) scale += dot3(r + 3 * i, r + 3 * i);
+    for (int k = 0; k < 3; k++) {
+        double c[3];
+        cross(r + 3 * pairs[k][0], r + 3 * pairs[k][1], c);
+        double v = dot3(c, c);
+        if (v > best) { best = v; bp = k; memcpy(n, c, sizeof n); }
+    }
+    if (!(best > 1e-16 * scale * scale) || scale <= 0.0) return -1; /* collinear: numeric */
+    int i1 = pairs[bp][0], i2 = pairs[bp][1], i3 = pairs[bp][2];
+    const double *r1 = r + 3 * i1, *r2 = r + 3 * i2, *r3 = r + 3 * i3;
+    double t[3];
+    cross(r3, r2, t);
+    double alpha = dot3(t, n) / best;
+    cross(r1, r3, t);
+    double beta = dot3(t, n) / best;
+    double gamma = dot3(r3, n) / best;
+    double S1[9], S2[9];
+    skew(r1, S1);
+    skew(r2, S2);
+    memset(E, 0, 6 * 9 * sizeof(double));
+    for (int a = 0; a < 3; a++) {
+        E[0 * 9 + 3 * i1 + a] = r1[a];
+        E[1 * 9 + 3 * i2 + a] = r2[a];
+        E[2 * 9 + 3 * i1 + a] = r2[a];
+        E[2 * 9 + 3 * i2 + a] = r1[a];
+        for (int b = 0; b < 3; b++) {
+            E[(3 + a) * 9 + 3 * i1 + b] = (a == b ? alpha : 0.0) - gamma * S2[3 * a + b];
+            E[(3 + a) * 9 + 3 * i2 + b] = (a == b ? beta : 0.0) + gamma * S1[3 * a + b];
+            E[(3 + a) * 9 + 3 * i3 + b] = (a == b ? -1.0 : 0.0);
+        }
+    }
+    return 6;
+}
+
+static int E_explicit(int rigid, int nc, const double *r, const int mask[6], double *E) {
+    int pos = mask[0] && mask[1] && mask[2], ori = mask[3] && mask[4] && mask[5];
+    int npos = !mask[0] && !mask[1] && !mask[2], nori = !mask[3] && !mask[4] && !mask[5];
+    int nx = (rigid ? 6 : 3) * nc;
+    if (pos && ori) { /* full pose: E = I */
+        memset(E, 0, (size_t)nx * nx * sizeof(double));
+        for (int i = 0; i < nx; i++) E[i * nx + i] = 1.0;
+        return nx;
+    }
+    if (rigid && nc == 2 && (pos && nori)) { /* two-hand, position-only */
+        double S1[9], S2[9];
+        skew(r, S1);
+        skew(r + 3, S2);
+        memset(E, 0, 9 * 12 * sizeof(double));
+        for (int a = 0; a < 3; a++) {
+            E[a * 12 + a] = 1.0;
+            E[(3 + a) * 12 + 6 + a] = 1.0;
+            E[(6 + a) * 12 + 3 + a] = 1.0;
+            E[(6 + a) * 12 + 9 + a] = -1.0;
+            for (int b = 0; b < 3; b++) {
+                E[a * 12 + 3 + b] = S1[3 * a + b];
+                E[(3 + a) * 12 + 9 + b] = S2[3 * a + b];
+            }
+        }
+        return 9;
+    }
+    if (rigid && nc == 2 && (ori && npos)) { /* two-hand, orientation-only */
+        memset(E, 0, 9 * 12 * sizeof(double));
+        for (int a = 0; a < 3; a++) {
+            E[a * 12 + a] = 1.0;
+            E[a * 12 + 6 + a] = -1.0;
+            E[(3 + a) * 12 + 3 + a] = 1.0;
+            E[(6 + a) * 12 + 9 + a] = 1.0;
+        }
+        return 9;
+    }
+    if (!rigid && nc == 3 && (ori && npos)) { /* three-finger, orientation-only */
+        memset(E, 0, 6 * 9 * sizeof(double));
+        for (int a = 0; a < 3; a++) {
+            E[a * 9 + a] = 1.0;
+            E[a * 9 + 3 + a] = -1.0;
+            E[(3 + a) * 9 + a] = 1.0;
+            E[(3 + a) * 9 + 6 + a] = -1.0;
+        }
+        return 6;
+    }
+    if (!rigid && nc == 3 && (pos && nori)) return E_three_finger_position(r, E);
+    return -1;
+}
+
+int law_annihilator(int rigid, int nc, const double *r, const double *G, const int mask[6],
+                    int method, double *E, int *is_explicit) {
+    int nx = (rigid ? 6 : 3) * nc;
+    *is_explicit = 0;
+    if (method == 0) {
+        int rows = E_explicit(rigid, nc, r, mask, E);
+        if (rows > 0) { *is_explicit = 1; return rows; }
+    }
+    /* A = G S_perp, nx x k (the columns of G where mask = 0) */
+    double A[NX * 6];
+    int kk = 0;
+    for (int j = 0; j < 6; j++) kk += !mask[j];
+    for (int i = 0; i < nx; i++) {
+        int c = 0;
+        for (int j = 0; j < 6; j++)
+            if (!mask[j]) A[i * kk + c++] = G[i * 6 + j];
+    }
+    return law_left_null(nx, kk, A, E);
+}
+
+/* ---- SVD and regularised inverse ---------------------------------------------------- */
+
+int law_svd_rows(int m, int n, const double *A, double *U, double *s, double *V, int warm) {
+    /* B = A^T V (n x m), columns orthogonalised by plane rotations applied on the right */
+    double *B = U;
+    if (warm) { /* re-orthonormalise the columns of V (rounding drift over many steps) */
+        for (int j = 0; j < m && warm; j++) {
+            for (int pass = 0; pass < 2; pass++)
+                for (int k = 0; k < j; k++) {
+                    double d = 0.0;
+                    for (int i = 0; i < m; i++) d += V[i * m + k] * V[i * m + j];
+                    for (int i = 0; i < m; i++) V[i * m + j] -= d * V[i * m + k];
+                }
+            double nn = 0.0;
+            for (int i = 0; i < m; i++) nn += V[i * m + j] * V[i * m + j];
+            if (!(nn > 0.25) || !isfinite(nn)) { warm = 0; break; }
+            nn = 1.0 / sqrt(nn);
+            for (int i = 0; i < m; i++) V[i * m + j] *= nn;
+        }
+    }
+    if (!warm) {
+        for (int i = 0; i < m * m; i++) V[i] = 0.0;
+        for (int i = 0; i < m; i++) V[i * m + i] = 1.0;
+    }
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < m; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < m; k++) acc += A[k * n + i] * V[k * m + j];
+            B[i * m + j] = acc;
+        }
+    double nrm[NX];
+    for (int j = 0; j < m; j++) {
+        double acc = 0.0;
+        for (int i = 0; i < n; i++) acc += B[i * m + j] * B[i * m + j];
+        nrm[j] = acc;
+    }
+    int sweep;
+    for (sweep = 1; sweep <= 40; sweep++) {
+        int rotated = 0;
+        for (int p = 0; p < m - 1; p++)
+            for (int q = p + 1; q < m; q++) {
+                double alpha = nrm[p], beta = nrm[q], gamma = 0.0;
+                for (int i = 0; i < n; i++) gamma += B[i * m + p] * B[i * m + q];
+                if (fabs(gamma) <= 1e-15 * sqrt(alpha * beta) || gamma == 0.0) continue;
+                rotated = 1;
+                double zeta = (beta - alpha) / (2.0 * gamma);
+                double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double c = 1.0 / sqrt(1.0 + t * t), sn = c * t;
+                for (int i = 0; i < n; i++) {
+                    double bp = B[i * m + p], bq = B[i * m + q];
+                    B[i * m + p] = c * bp - sn * bq;
+                    B[i * m + q] = sn * bp + c * bq;
+                }
+                for (int i = 0; i < m; i++) {
+                    double vp = V[i * m + p], vq = V[i * m + q];
+                    V[i * m + p] = c * vp - sn * vq;
+                    V[i * m + q] = sn * vp + c * vq;
+                }
+                nrm[p] = alpha - t * gamma;
+                nrm[q] = beta + t * gamma;
+            }
+        if (!rotated) break;
+        /* refresh the norms (the update formula drifts) */
+        for (int j = 0; j < m; j++) {
+            double acc = 0.0;
+            for (int i = 0; i < n; i++) acc += B[i * m + j] * B[i * m + j];
+            nrm[j] = acc;
+        }
+    }
+    for (int j = 0; j < m; j++) {
+        double acc = 0.0;
+        for (int i = 0; i < n; i++) acc += B[i * m + j] * B[i * m + j];
+        s[j] = sqrt(acc);
+        double inv = s[j] > 0.0 ? 1.0 / s[j] : 0.0;
+        for (int i = 0; i < n; i++) B[i * m + j] *= inv;
+    }
+    return sweep;
+}
+
+double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max) {
+    if (s <= s_tol) return 0.0;
+    if (s >= sigma_min) return 1.0 / s;
+    double r = s / sigma_min;
+    double l2 = lambda_max * lambda_max * (1.0 - r * r);
+    return s / (s * s + l2);
+}
+
+/* x = A^+ b, y = N z from the SVD in U, s, V (m rows); returns the rank */
+static int pinv_apply(int m, int n, const double *U, const double *s, const double *V,
+                      const double *b, const double *z, double sigma_min, double lambda_max,
+                      double *x, double *y, double *smax_out, double *smin_out) {
+    double smax = 0.0, smin = INFINITY;
+    for (int j = 0; j < m; j++) {
+        if (s[j] > smax) smax = s[j];
+        if (s[j] < smin) smin = s[j];
+    }
+    double tol = LAW_RANK_RTOL * smax;
+    double c[NX], d[NX];
+    int rank = 0;
+    for (int j = 0; j < m; j++) {
+        double acc = 0.0;
+        for (int k = 0; k < m; k++) acc += V[k * m + j] * b[k];
+        c[j] = acc * law_sigma_inv(s[j], tol, sigma_min, lambda_max);
+        if (s[j] > tol) rank++;
+        d[j] = 0.0;
+    }
+    if (z) /* d = U_r^T z */
+        for (int i = 0; i < n; i++)
+            for (int j = 0; j < m; j++)
+                if (s[j] > tol) d[j] += U[i * m + j] * z[i];
+    for (int i = 0; i < n; i++) {
+        double acc = 0.0, pr = 0.0;
+        for (int j = 0; j < m; j++) { acc += U[i * m + j] * c[j]; pr += U[i * m + j] * d[j]; }
+        x[i] = acc;
+        if (z) y[i] = z[i] - pr;
+    }
+    if (smax_out) *smax_out = smax;
+    if (smin_out) *smin_out = (m > 0) ? smin : 0.0;
+    return rank;
+}
+
+/* ---- the law ------------------------------------------------------------------------ */
+
+static int all_finite(int n, const double *x) {
+    for (int i = 0; i < n; i++)
+        if (!isfinite(x[i])) return 0;
+    return 1;
+}
+
+int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out) {
+    const int rigid = ROBOT_RIGID_CONTACTS, cr = ROBOT_CROWS;
+    int mask[6];
+    int p = law_selection(P->task, P->task_mask, mask);
+    if (p < 1) return LAW_ERR_TASK;
+
+    /* object pose estimate, r_i */
+    law_object_pose(rigid, NC, in->Rc, in->pc, in->offset_p, in->offset_R, w->R_O, w->p_O);
+    for (int i = 0; i < NC; i++)
+        for (int k = 0; k < 3; k++) w->r[i][k] = in->pc[3 * i + k] - w->p_O[k];
+    law_grasp_matrix(rigid, NC, &w->r[0][0], w->G);
+
+    /* y_dot = G^+ J q_dot = (G^T G)^-1 G^T x_dot   (19) */
+    double xd[NX], GtG[36], yd[6];
+    la_matvec(NX, NQ, in->J, in->qd, xd);
+    la_matmul_tn(6, NX, 6, w->G, w->G, GtG);
+    la_matvec_t(NX, 6, w->G, xd, yd);
+    if (la_cholesky(6, GtG) != 0) return LAW_ERR_GRASP;
+    la_cholesky_solve(6, GtG, yd);
+    memcpy(out->yd_est, yd, sizeof yd);
+
+    /* pose output and error */
+    memcpy(out->y_est, w->p_O, 3 * sizeof(double));
+    law_R_to_euler_xyz(w->R_O, out->y_est + 3);
+    {
+        double Rref[9], Rerr[9];
+        law_euler_xyz_to_R(in->y_ref + 3, Rref);
+        mat3_mult(w->R_O, Rref, Rerr);
+        for (int k = 0; k < 3; k++) out->dy[k] = w->p_O[k] - in->y_ref[k];
+        law_rotvec(Rerr, out->dy + 3);
+    }
+
+    /* wrench estimate F = -G^T f - m g_hat   (18) */
+    la_matvec_t(NX, 6, w->G, in->f, out->F_est);
+    for (int k = 0; k < 6; k++) out->F_est[k] = -out->F_est[k];
+    if (P->use_object_weight) {
+        double rG[3], rxg[3];
+        mat3_vec(w->R_O, P->object_com, rG);
+        cross(rG, P->gravity, rxg);
+        for (int k = 0; k < 3; k++) {
+            out->F_est[k] -= P->object_mass * P->gravity[k];
+            out->F_est[3 + k] -= P->object_mass * rxg[k];
+        }
+    }
+
+    /* internal-force servo (15) and h */
+    double arel[NC][3];
+    memset(arel, 0, sizeof arel);
+    {
+        int pr = 0;
+        for (int i = 0; i < NC; i++)
+            for (int j = i + 1; j < NC; j++, pr++) {
+                double u[3];
+                for (int k = 0; k < 3; k++) u[k] = in->pc[3 * j + k] - in->pc[3 * i + k];
+                double nu = sqrt(dot3(u, u));
+                if (nu > 0.0)
+                    for (int k = 0; k < 3; k++) u[k] /= nu;
+                double fij = 0.0;
+                for (int k = 0; k < 3; k++) fij += (in->f[cr * i + k] - in->f[cr * j + k]) * u[k];
+                double e = in->f_int_ref[pr] - fij;
+                double a = P->kP * e + P->kI * in->f_int_integral[pr];
+                for (int k = 0; k < 3; k++) { arel[i][k] += a * u[k]; arel[j][k] -= a * u[k]; }
+                out->f_int[pr] = fij;
+                out->e_int[pr] = e;
+            }
+    }
+    {
+        const double *om = yd + 3;
+        for (int i = 0; i < NC; i++) {
+            double wr[3], wwr[3];
+            cross(om, w->r[i], wr);
+            cross(om, wr, wwr);
+            for (int k = 0; k < 3; k++) w->h[cr * i + k] = wwr[k] + arel[i][k];
+            if (rigid)
+                for (int k = 0; k < 3; k++) w->h[cr * i + 3 + k] = 0.0; /* alpha_rel = 0 */
+        }
+    }
+
+    /* y_dd* = Mo^-1 (F - F* - Bo y_dot - Ko dy)   (22) */
+    {
+        double L[36], rhs[6];
+        memcpy(L, P->Mo, sizeof L);
+        if (la_cholesky(6, L) != 0) return LAW_ERR_MO;
+        for (int a = 0; a < 6; a++) {
+            double acc = out->F_est[a] - in->F_ref[a];
+            for (int b = 0; b < 6; b++) acc -= P->Bo[6 * a + b] * yd[b] + P->Ko[6 * a + b] * out->dy[b];
+            rhs[a] = acc;
+        }
+        la_cholesky_solve(6, L, rhs);
+        memcpy(w->ydd_cmd, rhs, sizeof rhs);
+    }
+
+    /* E, J_hat, b_hat = E (G S+S y_dd* + h - J_dot q_dot)   (10), (21) */
+    int rows = law_annihilator(rigid, NC, &w->r[0][0], w->G, mask, P->E_method, w->E, &out->E_explicit);
+    if (rows < 1) return LAW_ERR_GRASP;
+    {
+        double ys[6], t[NX];
+        for (int k = 0; k < 6; k++) ys[k] = mask[k] ? w->ydd_cmd[k] : 0.0;
+        la_matvec(NX, 6, w->G, ys, t);
+        for (int i = 0; i < NX; i++) t[i] += w->h[i] - in->Jdqd[i];
+        la_matvec(rows, NX, w->E, t, w->bhat);
+        if (out->E_explicit && P->task == 1) memcpy(w->Jhat, in->J, sizeof(double) * NX * NQ);
+        else la_matmul(rows, NX, NQ, w->E, in->J, w->Jhat);
+    }
+
+    /* tau_f = -J^T f   (17);  qdd_ns* = Mj^-1 (tau_f - Bj qd - Kj (q - q_ref))   (22) */
+    double tauf[NQ];
+    la_matvec_t(NX, NQ, in->J, in->f, tauf);
+    for (int i = 0; i < NQ; i++) {
+        tauf[i] = -tauf[i];
+        w->qdd_ns[i] = tauf[i] - P->Bj[i] * in->qd[i] - P->Kj[i] * (in->q[i] - in->q_ref[i]);
+    }
+    if (P->Mj_mode == 1) {
+        for (int i = 0; i < NQ; i++) w->qdd_ns[i] /= P->Mj_diag[i];
+    } else {
+        double L[NQ * NQ];
+        memcpy(L, in->M, sizeof L);
+        if (la_cholesky(NQ, L) != 0) return LAW_ERR_M;
+        la_cholesky_solve(NQ, L, w->qdd_ns);
+    }
+
+    /* SVD of J_hat (warm start from the last step when the row count is unchanged) */
+    int warm = (w->svd_rows == rows);
+    w->svd_sweeps = law_svd_rows(rows, NQ, w->Jhat, w->U, w->s, w->V, warm);
+    w->svd_rows = rows;
+    double smax, smin;
+    out->jhat_rank = pinv_apply(rows, NQ, w->U, w->s, w->V, w->bhat, w->qdd_ns,
+                                P->pinv_sigma_min, P->pinv_lambda_max, out->qdd_cmd, out->tau, &smax, &smin);
+    for (int i = 0; i < NQ; i++) out->qdd_cmd[i] += out->tau[i]; /* tau held N qdd_ns */
+    out->jhat_rows = rows;
+    out->jhat_sigma_min = smin;
+    out->jhat_cond = (smin > 0.0) ? smax / smin : INFINITY;
+
+    /* tau = M qdd* + c - tau_f   (20), optional clipping */
+    la_matvec(NQ, NQ, in->M, out->qdd_cmd, out->tau);
+    out->clipped = 0;
+    for (int i = 0; i < NQ; i++) {
+        out->tau[i] += in->c[i] - tauf[i];
+        double lim = P->tau_max[i];
+        if (lim > 0.0 && fabs(out->tau[i]) > lim) {
+            out->tau[i] = out->tau[i] > 0.0 ? lim : -lim;
+            out->clipped++;
+        }
+    }
+    if (!all_finite(NQ, out->tau) || !all_finite(NQ, out->qdd_cmd) || !all_finite(6, out->yd_est) ||
+        !all_finite(6, out->F_est) || !all_finite(6, out->dy))
+        return LAW_ERR_NONFINITE;
+    return LAW_OK;
+}
+
+/* ---- test helpers ------------------------------------------------------------------- */
+
+int law_test_annihilator(int task, const int *task_mask, int method, const double *r,
+                         double *E, double *G, int *is_explicit) {
+    int mask[6];
+    if (law_selection(task, task_mask, mask) < 1) return -1;
+    law_grasp_matrix(ROBOT_RIGID_CONTACTS, NC, r, G);
+    return law_annihilator(ROBOT_RIGID_CONTACTS, NC, r, G, mask, method, E, is_explicit);
+}
+
+int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
+                  double sigma_min, double lambda_max, double *x, double *y, double *s) {
+    double U[NQ * NX], V[NX * NX];
+    if (m > NX || n > NQ || m > n) return -1;
+    law_svd_rows(m, n, A, U, s, V, 0);
+    return pinv_apply(m, n, U, s, V, b, z, sigma_min, lambda_max, x, y, NULL, NULL);
+}

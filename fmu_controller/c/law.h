@@ -1,0 +1,165 @@
+/* The control law of the paper (secs. II-VI): grasp matrix, selection, annihilator E,
+ * closed-chain transformation (10)-(11), estimation (18)-(19), internal-force servo (15),
+ * commands (21)-(22) and inverse dynamics (20).
+ *
+ * Everything here is a pure function of its arguments; scratch memory is the caller's
+ * LawWork (no heap use).  Sizes are bounded at compile time by robot_data.h
+ * (ROBOT_NQ, ROBOT_NX, ROBOT_NC).  Matrices are row-major.  Conventions: DESIGN.md sec. 3.
+ *
+ * Decisions documented here
+ * -------------------------
+ * - Relative velocities v_rel, w_rel are taken as zero in h (the controller does not
+ *   estimate them); a_rel comes only from the internal-force servo (15), alpha_rel = 0.
+ * - Selection: every task is a set of rows of I6 (mask), so S+ S = diag(mask) and
+ *   G_hat y_dd* = E G (mask .* y_dd*).  Custom masks equal to a named task use its
+ *   explicit E.
+ * - E_method 0: explicit E of sec. IV for full pose (E = I), two-hand position-only /
+ *   orientation-only, three-finger position-only (eq. (12)-(13), the contact pair with the
+ *   largest |r_i x r_j| plays the role of (1, 2)) / orientation-only; numeric otherwise
+ *   (custom masks, nearly collinear fingertips).  Numeric E: orthonormal basis of the
+ *   left null space of G S_perp, by Gram-Schmidt with pivoting (range of G S_perp first,
+ *   then the complement, each vector orthogonalised twice).
+ * - Regularised pseudoinverse of J_hat, from its thin SVD J_hat = V diag(s) U^T
+ *   (computed as a one-sided Jacobi SVD of J_hat^T, warm-started from the previous
+ *   step's rotation): a singular value s >= pinv_sigma_min is inverted exactly; below
+ *   it the inverse is s / (s^2 + lambda^2) with
+ *   lambda^2 = pinv_lambda_max^2 (1 - (s / pinv_sigma_min)^2) (Maciejewski-Klein);
+ *   s <= 1e-9 s_max counts as zero (rank deficiency) and gets inverse 0.
+ * - Null-space projector: N = I - U_r U_r^T, U_r the right singular vectors of J_hat with
+ *   s > 1e-9 s_max (the numerical rank).  N is an exact orthogonal projector and
+ *   J_hat N = 0 up to the discarded singular values, so the joint task never disturbs
+ *   the object task, also near a singularity where the damped inverse only
+ *   approximately meets the object task.  (I - J_hat^+ J_hat with the damped inverse
+ *   would not be idempotent there; not used.)
+ * - jhat_rank: number of s > 1e-9 s_max; jhat_cond = s_max / s_min (inf when s_min = 0).
+ */
+#ifndef LAW_H
+#define LAW_H
+
+#include "robot_data.h"
+
+#define LAW_NQ ROBOT_NQ
+#define LAW_NX ROBOT_NX
+#define LAW_NC ROBOT_NC
+#define LAW_NPAIRS (ROBOT_NPAIRS > 0 ? ROBOT_NPAIRS : 1)
+#define LAW_RANK_RTOL 1e-9
+
+/* return codes of law_step */
+enum {
+    LAW_OK = 0,
+    LAW_ERR_MO = 1,       /* Mo not positive definite                     */
+    LAW_ERR_M = 2,        /* joint-space inertia M not positive definite  */
+    LAW_ERR_GRASP = 3,    /* G^T G singular (coincident / collinear contacts) */
+    LAW_ERR_TASK = 4,     /* no DOF selected / unknown task               */
+    LAW_ERR_NONFINITE = 5 /* the computation produced NaN/Inf            */
+};
+
+typedef struct {
+    int task;              /* 1 full pose, 2 position, 3 orientation, 4 custom      */
+    const int *task_mask;  /* 6, used for task 4                                     */
+    int E_method;          /* 0 explicit where available, 1 numeric                  */
+    const double *Mo, *Bo, *Ko;  /* 36 each                                          */
+    int use_object_weight;
+    double object_mass;
+    const double *object_com;    /* 3, object frame, relative to O                   */
+    int Mj_mode;                 /* 0 robot M, 1 diag(Mj_diag)                       */
+    const double *Mj_diag, *Bj, *Kj; /* nq each                                      */
+    double kP, kI;
+    double pinv_sigma_min, pinv_lambda_max;
+    const double *tau_max;       /* nq, 0: no limit                                  */
+    const double *gravity;       /* 3                                                */
+} LawParams;
+
+typedef struct {
+    const double *q, *qd, *f, *q_ref, *y_ref, *F_ref, *f_int_ref; /* FMU inputs        */
+    const double *Rc;       /* nc x 9 world rotation of the contact frames             */
+    const double *pc;       /* nc x 3 world position of the contact points             */
+    const double *J;        /* nx x nq contact Jacobian                                */
+    const double *Jdqd;     /* nx, J_dot q_dot                                         */
+    const double *M;        /* nq x nq                                                 */
+    const double *c;        /* nq bias forces                                          */
+    const double *offset_p; /* nc x 3 object origin in each contact (or triangle) frame */
+    const double *offset_R; /* nc x 9 object rotation relative to that frame           */
+    const double *f_int_integral; /* npairs                                            */
+} LawInput;
+
+typedef struct {
+    double tau[LAW_NQ], qdd_cmd[LAW_NQ];
+    double y_est[6], yd_est[6], F_est[6], dy[6];
+    double f_int[LAW_NPAIRS];   /* measured interaction forces f_ij                   */
+    double e_int[LAW_NPAIRS];   /* servo errors f*_ij - f_ij (integrated by the caller) */
+    int jhat_rank, jhat_rows;
+    double jhat_cond, jhat_sigma_min;
+    int clipped;                /* number of joints whose torque was clipped          */
+    int E_explicit;             /* 1 if the explicit E was used                       */
+} LawOutput;
+
+/* Scratch of one step, kept for diagnostics (model_debug_array) and SVD warm start. */
+typedef struct {
+    double R_O[9], p_O[3];                 /* estimated object pose                  */
+    double r[LAW_NC][3];                   /* O -> contact i                         */
+    double G[LAW_NX * 6], h[LAW_NX];
+    double E[LAW_NX * LAW_NX];             /* rows x nx                              */
+    double Jhat[LAW_NX * LAW_NQ];          /* rows x nq                              */
+    double bhat[LAW_NX];                   /* G_hat y_dd* + h_hat - Jhat_dot qd       */
+    double ydd_cmd[6], qdd_ns[LAW_NQ];
+    double U[LAW_NQ * LAW_NX];             /* nq x rows, right singular vectors       */
+    double s[LAW_NX];                      /* singular values (unsorted)              */
+    double V[LAW_NX * LAW_NX];             /* rows x rows, left singular vectors      */
+    int svd_rows;                          /* rows of the warm start in V (0: none)   */
+    int svd_sweeps;                        /* Jacobi sweeps used in the last step     */
+} LawWork;
+
+/* ---- building blocks (all pure) ----------------------------------------------------- */
+
+/* Selection mask of a task: mask[6] (1 = selected). Returns p, or -1 for unknown task. */
+int law_selection(int task, const int *task_mask, int mask[6]);
+/* Grasp matrix G (nx x 6, rigid: 6 rows per contact, point: 3) from r (nc x 3). */
+void law_grasp_matrix(int rigid, int nc, const double *r, double *G);
+/* Annihilator E of G S_perp: writes rows x nx into E, returns rows (or -1).
+ * method 0 explicit where available, 1 numeric; *is_explicit tells which one was used. */
+int law_annihilator(int rigid, int nc, const double *r, const double *G, const int mask[6],
+                    int method, double *E, int *is_explicit);
+/* Numeric annihilator: orthonormal rows spanning the left null space of A (m x k). */
+int law_left_null(int m, int k, const double *A, double *E);
+/* One-sided Jacobi SVD of A^T where A is m x n (m <= n, the J_hat layout):
+ * A = V diag(s) U^T with U n x m (orthonormal columns), V m x m.  If warm != 0, V holds
+ * the previous rotation on entry and is used as the starting point.  Returns sweeps. */
+int law_svd_rows(int m, int n, const double *A, double *U, double *s, double *V, int warm);
+/* Regularised inverse of one singular value (see the header comment). */
+double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max);
+
+/* Rotations */
+void law_euler_xyz_to_R(const double e[3], double R[9]);   /* R = Rx(a) Ry(b) Rz(c)   */
+void law_R_to_euler_xyz(const double R[9], double e[3]);
+void law_rotvec(const double R[9], double v[3]);            /* log map, angle in [0, pi] */
+void law_rotvec_to_R(const double v[3], double R[9]);       /* exp map                  */
+
+/* Frame of the fingertip triangle: x along p2 - p1, z along (p2 - p1) x (p3 - p1). */
+void law_triangle_frame(const double *pc, double R[9]);
+/* Object pose at the grasp start (architecture.md: O at the centroid of the contacts,
+ * orientation of contact 1 or of the fingertip triangle) and the offsets of the object
+ * frame in each contact frame (hands) or in the triangle frame (fingers). */
+void law_capture_offsets(int rigid, int nc, const double *Rc, const double *pc,
+                         double *offset_p, double *offset_R);
+/* Offsets from the grasp_offset parameter (per contact: origin, rotation vector). */
+void law_offsets_from_param(int nc, const double *grasp_offset, double *offset_p, double *offset_R);
+/* Current object pose from the contact frames and the offsets. */
+void law_object_pose(int rigid, int nc, const double *Rc, const double *pc,
+                     const double *offset_p, const double *offset_R, double R_O[9], double p_O[3]);
+
+/* ---- the whole law for one step -------------------------------------------------------
+ * Fills out (all outputs) and w (scratch).  Returns LAW_OK or an error code; on error out
+ * may be partially written (the caller keeps its own copy of the previous outputs). */
+int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out);
+
+/* ---- test helpers (plain arrays, sizes from robot_data.h) ----------------------------- */
+/* E and G for contact vectors r (nc x 3); returns rows of E. */
+int law_test_annihilator(int task, const int *task_mask, int method, const double *r,
+                         double *E, double *G, int *is_explicit);
+/* Regularised solve x = A^+ b (A m x n, m <= n, m <= ROBOT_NX, n <= ROBOT_NQ) plus the
+ * projection y = N z; returns the numerical rank, writes s (m). */
+int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
+                  double sigma_min, double lambda_max, double *x, double *y, double *s);
+
+#endif
