@@ -7,6 +7,7 @@
 
 #include "model_vars.h" /* ModelVars: every FMU variable, by its FMI base name */
 #include "rbd.h"
+#include "law.h"
 
 typedef enum { MODEL_OK = 0, MODEL_WARNING = 1, MODEL_ERROR = 3 } ModelStatus;
 
@@ -24,6 +25,14 @@ typedef struct {
     int initialized;                /* offsets captured / outputs valid                  */
     /* per-call scratch (not state): preallocated, no heap use in model_step */
     RbdData rbd;
+    double Rc[ROBOT_NC * 9], pc[ROBOT_NC * 3];      /* contact frames, world              */
+    double J[ROBOT_NX * ROBOT_NQ], Jdqd[ROBOT_NX];  /* contact Jacobian and J_dot q_dot    */
+    double M[ROBOT_NQ * ROBOT_NQ], c[ROBOT_NQ];     /* joint-space inertia, bias forces    */
+    LawWork law;                                    /* law scratch, SVD warm start         */
+    LawOutput out;                                  /* outputs of the last law evaluation */
+    ModelVars checked;       /* parameter values at the last successful check           */
+    int params_checked;      /* checked holds a valid copy                              */
+    int clipping;            /* torque clipping active in the last step (warn once)     */
     ModelLogger logger;
     void *logger_env;
 } Model;
@@ -40,5 +49,16 @@ ModelStatus model_exit_initialization(Model *m);
  * then advance the internal state (servo integral) by h.  Never allocates.  On NaN/Inf
  * input or a numerical failure: logs, leaves outputs unchanged, returns MODEL_ERROR. */
 ModelStatus model_do_step(Model *m, double t, double h);
+
+/* ---- helpers for tests and diagnostics (not used by the FMI wrappers) ---------------- */
+/* sizeof(Model), for callers that hold a Model through a foreign interface. */
+unsigned long model_sizeof(void);
+/* Set the logger (model_reset keeps it). */
+void model_set_logger(Model *m, ModelLogger logger, void *env);
+/* Copy an internal array of the last evaluation into out (at most cap values) and
+ * return its length, or -1 for an unknown name.  Names: "J", "Jdqd", "M", "c", "Rc", "pc",
+ * "G", "h", "E", "Jhat", "bhat", "ydd_cmd", "qdd_ns", "U", "s", "R_O", "p_O", "r",
+ * "offset_p", "offset_R", "f_int_integral", "svd_sweeps". */
+int model_debug_array(const Model *m, const char *name, double *out, int cap);
 
 #endif
