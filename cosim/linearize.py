@@ -1,0 +1,575 @@
+"""Linearization of the plant and of the controller FMU at an operating point.
+
+Both parts of the co-simulation are treated as black boxes through their public
+contracts (``docs/architecture.md``) and linearized by central finite differences:
+
+Plant
+    ``get_state`` / ``set_state`` / ``step(tau, dt)`` / ``measure()``.  The plant state
+    (whatever ``get_state`` returns: an array, a dict of arrays, ...) is flattened to a
+    vector ``x`` by :class:`StateCodec`.  The one-step map over a short interval
+    ``delta`` (one or a few of the plant's internal steps) is differentiated,
+    ``Phi = d x(t+delta) / d x(t)`` and ``Gamma = d x(t+delta) / d tau``, and turned into
+    the continuous system by the matrix logarithm, ``A = logm(Phi) / delta``, and
+    ``B = phi1(A delta)^-1 Gamma / delta`` with ``phi1(M) = M^-1 (e^M - I)`` (exact for
+    a zero-order-hold input over ``delta``).  With an exact integrator this is exact;
+    with the plant's integrator it is the linear model *of the integrated plant*,
+    whose accuracy is measured by repeating it with ``2 delta`` (see
+    :attr:`PlantLinearization.eig_rel_change`).  Outputs ``y = C x`` are the central
+    differences of ``measure()`` with respect to ``x``.  State components that the
+    step does not change and that nothing depends on (time, held inputs, ...) are
+    dropped.
+
+Controller
+    The FMU is the sampled map ``tau_k = g(u_k, z_k)``, ``z_{k+1} = z_k + h e_k``
+    (``z`` the internal-force servo integral, ``e = f_int_ref - f_int``).  With the FMU
+    state saved and restored around every probe (``getFMUstate`` / ``setFMUstate``),
+    ``D = dg/du`` comes from one ``doStep`` per perturbed input, and the dependence on
+    the integral from two: perturb ``f_int_ref`` in the first step (it moves ``z`` by
+    ``h de``) and read the second step's ``tau`` with nominal inputs.  As a continuous
+    system the controller is the static gain ``D`` plus, when that probe finds a
+    non-zero gain (``kI > 0``), one integrator per pair: ``z' = f_int_ref - f_int(u)``.
+
+Signal names follow the connection table (:mod:`cosim.connections` when present, else
+``q -> q``, ``qd -> qd``, ``f -> f``, ``tau -> tau``): vector signals are flattened to
+``name[i]`` labels with 0-based indices, so :func:`control.interconnect` connects the
+plant and the controller by name.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Protocol, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+
+import control as ct
+
+__all__ = [
+    "StateCodec",
+    "SampledController",
+    "PlantLinearization",
+    "ControllerLinearization",
+    "default_connections",
+    "labels",
+    "linearize_plant",
+    "linearize_controller",
+    "phi1",
+    "rotation_vector",
+]
+
+
+# --------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------
+def labels(name: str, n: int) -> list[str]:
+    """Scalar signal labels ``name[0] .. name[n-1]`` of a vector signal."""
+    return [f"{name}[{i}]" for i in range(n)]
+
+
+def phi1(M: np.ndarray) -> np.ndarray:
+    """``phi1(M) = sum_k M^k / (k+1)! = M^-1 (e^M - I)``, computed without inverting ``M``."""
+    n = M.shape[0]
+    big = np.zeros((2 * n, 2 * n))
+    big[:n, :n] = M
+    big[:n, n:] = np.eye(n)
+    return sla.expm(big)[:n, n:]
+
+
+def rotation_vector(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis times angle) of a rotation matrix, small-angle safe."""
+    R = np.asarray(R, dtype=float).reshape(3, 3)
+    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(c)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
+    s = np.sin(angle)
+    if s < 1e-8:
+        return w  # small angle: vee of the skew part
+    return w * (angle / s)
+
+
+def default_connections() -> tuple[dict[str, str], dict[str, str]]:
+    """The connection table: (plant measurement -> FMU input, FMU output -> plant input).
+
+    Read from :mod:`cosim.connections` (``PLANT_TO_FMU``, ``FMU_TO_PLANT``); the identity
+    map on ``q, qd, f`` and ``tau`` if that module is missing.
+    """
+    try:  # the master's table, when it exists
+        from . import connections as _c  # type: ignore
+        meas = {c.source: c.target for c in _c.PLANT_TO_FMU}
+        cmd = {c.source: c.target for c in _c.FMU_TO_PLANT}
+        if meas and cmd:
+            return meas, cmd
+    except (ImportError, AttributeError):  # pragma: no cover - until the master lands
+        pass
+    return {"q": "q", "qd": "qd", "f": "f"}, {"tau": "tau"}
+
+
+# --------------------------------------------------------------------------------------
+# plant state as a vector
+# --------------------------------------------------------------------------------------
+_TIME_KEYS = ("time", "t")
+
+
+class StateCodec:
+    """Flatten a plant state (as returned by ``get_state``) to a float vector and back.
+
+    Supported layouts: a 1-D array; a dict (or an object with ``__dict__``) of floats
+    and arrays, in key order, ``time``/``t`` entries kept but not part of the vector;
+    a tuple/list of arrays.  Non-numeric entries are carried through unchanged.
+
+    Parameters
+    ----------
+    template
+        A state as returned by the plant's ``get_state()``.
+    """
+
+    def __init__(self, template: Any) -> None:
+        self.template = template
+        self.kind, self.fields = self._layout(template)
+        self.size = int(sum(n for _, _, n in self.fields))
+        self.names: list[str] = []
+        for key, shape, n in self.fields:
+            base = "x" if key is None else str(key)
+            self.names += [f"{base}[{i}]" for i in range(n)] if shape != () else [base]
+
+    @staticmethod
+    def _layout(s: Any) -> tuple[str, list[tuple[Any, tuple, int]]]:
+        if isinstance(s, np.ndarray):
+            if not np.issubdtype(s.dtype, np.number):
+                raise TypeError("plant state array must be numeric")
+            return "array", [(None, s.shape, int(s.size))]
+        if isinstance(s, Mapping) or hasattr(s, "__dict__"):
+            d = s if isinstance(s, Mapping) else vars(s)
+            fields = []
+            for k, v in d.items():
+                if k in _TIME_KEYS:
+                    continue
+                a = np.asarray(v) if isinstance(v, (int, float, np.ndarray, list, tuple)) else None
+                if a is not None and a.dtype != object and np.issubdtype(a.dtype, np.number) \
+                        and not isinstance(v, bool):
+                    fields.append((k, a.shape, int(a.size)))
+            return ("dict" if isinstance(s, Mapping) else "object"), fields
+        if isinstance(s, (tuple, list)):
+            return "sequence", [(i, np.asarray(v).shape, int(np.asarray(v).size)) for i, v in enumerate(s)]
+        raise TypeError(
+            f"cannot linearize a plant whose get_state() returns {type(s).__name__}: "
+            "return an array or a dict of arrays")
+
+    def to_vector(self, s: Any) -> np.ndarray:
+        """State -> flat vector (copies)."""
+        if self.kind == "array":
+            return np.asarray(s, dtype=float).ravel().copy()
+        if self.kind in ("dict", "object"):
+            d = s if self.kind == "dict" else vars(s)
+            parts = [np.asarray(d[k], dtype=float).ravel() for k, _, _ in self.fields]
+        else:
+            parts = [np.asarray(s[i], dtype=float).ravel() for i, _, _ in self.fields]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def from_vector(self, x: np.ndarray) -> Any:
+        """Flat vector -> a new state object shaped like the template."""
+        x = np.asarray(x, dtype=float)
+        if x.size != self.size:
+            raise ValueError(f"state vector has {x.size} entries, expected {self.size}")
+        if self.kind == "array":
+            return x.reshape(self.fields[0][1]).astype(self.template.dtype, copy=True)
+        chunks, i = [], 0
+        for _, shape, n in self.fields:
+            chunks.append(x[i:i + n].reshape(shape) if shape != () else float(x[i]))
+            i += n
+        if self.kind == "sequence":
+            out = list(self.template)
+            for (k, _, _), c in zip(self.fields, chunks):
+                out[k] = np.array(c) if np.ndim(c) else c
+            return type(self.template)(out) if isinstance(self.template, tuple) else out
+        import copy
+        new = copy.deepcopy(self.template)
+        d = new if self.kind == "dict" else vars(new)
+        for (k, _, _), c in zip(self.fields, chunks):
+            d[k] = np.array(c) if np.ndim(c) else c
+        return new
+
+
+# --------------------------------------------------------------------------------------
+# plant
+# --------------------------------------------------------------------------------------
+def _measure_vector(m: Mapping[str, np.ndarray], spec: Sequence[tuple[str, int]],
+                    R0: np.ndarray | None) -> np.ndarray:
+    parts = []
+    for key, n in spec:
+        if key == "object_rotation":
+            R = np.asarray(m["object_R"], dtype=float).reshape(3, 3)
+            parts.append(rotation_vector(R @ R0.T))
+        else:
+            parts.append(np.asarray(m[key], dtype=float).ravel())
+    return np.concatenate(parts)
+
+
+@dataclass
+class PlantLinearization:
+    """A linearized plant.
+
+    Attributes
+    ----------
+    sys
+        Continuous ``control.StateSpace``; inputs ``tau[i]``, outputs the measurements named
+        as the FMU inputs they connect to (``q[i]``, ``qd[i]``, ``f[i]``) followed by the
+        extra outputs (``object_position[i]``, ``object_rotation[i]`` (rotation vector of
+        ``R R0^T``), ``contact_deflection[i]``, ... as available).
+    x0, u0, y0
+        Operating point: state vector, torque, outputs.
+    state_names
+        Names of the kept state components (see :class:`StateCodec`).
+    Phi, Gamma, delta
+        The differentiated one-step map over ``delta``.
+    eig_rel_change
+        Largest relative change of an eigenvalue of ``A`` when ``delta`` is doubled
+        (``nan`` if not checked): the accuracy of the linearization.
+    output_groups
+        Output name -> slice into ``sys.outputs``.
+    """
+
+    sys: ct.StateSpace
+    x0: np.ndarray
+    u0: np.ndarray
+    y0: np.ndarray
+    state_names: list[str]
+    kept: np.ndarray
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    delta: float
+    eig_rel_change: float = float("nan")
+    output_groups: dict[str, slice] = field(default_factory=dict)
+
+
+def _plant_fd(plant: Any, codec: StateCodec, s0: Any, x0: np.ndarray, u0: np.ndarray,
+              delta: float, eps_x: np.ndarray, eps_u: np.ndarray,
+              spec: Sequence[tuple[str, int]], R0: np.ndarray | None, with_outputs: bool):
+    n, m = x0.size, u0.size
+    ny = sum(k for _, k in spec)
+    Phi = np.zeros((n, n))
+    Gam = np.zeros((n, m))
+    C = np.zeros((ny, n))
+
+    def run(x, u):
+        plant.set_state(codec.from_vector(x))
+        y = _measure_vector(plant.measure(), spec, R0) if with_outputs else None
+        plant.step(np.asarray(u, dtype=float), delta)
+        return codec.to_vector(plant.get_state()), y
+
+    try:
+        for i in range(n):
+            dx = np.zeros(n)
+            dx[i] = eps_x[i]
+            xp, yp = run(x0 + dx, u0)
+            xm, ym = run(x0 - dx, u0)
+            Phi[:, i] = (xp - xm) / (2 * eps_x[i])
+            if with_outputs:
+                C[:, i] = (yp - ym) / (2 * eps_x[i])
+        for j in range(m):
+            du = np.zeros(m)
+            du[j] = eps_u[j]
+            xp, _ = run(x0, u0 + du)
+            xm, _ = run(x0, u0 - du)
+            Gam[:, j] = (xp - xm) / (2 * eps_u[j])
+    finally:
+        plant.set_state(s0)
+    return Phi, Gam, C
+
+
+def _continuous_from_step(Phi: np.ndarray, Gam: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
+    L = sla.logm(Phi)
+    if np.iscomplexobj(L):
+        if np.max(np.abs(L.imag)) > 1e-6 * max(1.0, np.max(np.abs(L.real))):
+            raise ArithmeticError(
+                "the one-step map has eigenvalues on the negative real axis: reduce delta "
+                "(the plant's fastest mode is faster than 1/delta)")
+        L = L.real
+    A = L / delta
+    B = np.linalg.solve(phi1(A * delta), Gam) / delta
+    return A, B
+
+
+def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: float | None = None,
+                    eps_x: float = 1e-6, eps_u: float | None = None,
+                    measurements: Mapping[str, str] | None = None,
+                    extra_outputs: Sequence[str] = ("object_position", "object_rotation",
+                                                    "contact_deflection", "contact_velocity"),
+                    check: bool = True, name: str = "plant") -> PlantLinearization:
+    """Linearize a plant at its current state and the torque ``tau0``.
+
+    Parameters
+    ----------
+    plant
+        Object with ``get_state()``, ``set_state(s)``, ``step(tau, dt)`` and ``measure()``
+        (``docs/architecture.md``).  Its state is restored on return.
+    tau0
+        Joint torques of the operating point, N m.
+    delta
+        Differentiation interval, s; default the plant's ``internal_step`` attribute (or
+        ``options["internal_step"]``), else 1e-4 s.  It must resolve the fastest mode.
+    eps_x
+        Relative state perturbation: ``eps_x * max(1, |x_i|)``.
+    eps_u
+        Torque perturbation, N m; default ``1e-4 * max(1, |tau0|_inf)``.
+    measurements
+        Plant measurement -> FMU input name (the connection table); default
+        :func:`default_connections`.
+    extra_outputs
+        Further plant measurements appended to the outputs when ``measure()`` has them
+        (``object_rotation`` is derived from ``object_R``).
+    check
+        Repeat with ``2 delta`` and record the largest relative eigenvalue change.
+    name
+        System name for :func:`control.interconnect`.
+
+    Returns
+    -------
+    PlantLinearization
+    """
+    u0 = np.asarray(tau0, dtype=float).ravel()
+    if measurements is None:
+        measurements = default_connections()[0]
+    if delta is None:
+        delta = getattr(plant, "internal_step", None)
+        if delta is None and isinstance(getattr(plant, "options", None), Mapping):
+            delta = plant.options.get("internal_step")
+        delta = float(delta) if delta else 1e-4
+    if not delta > 0:
+        raise ValueError(f"delta must be positive, got {delta}")
+    s0 = plant.get_state()
+    codec = StateCodec(s0)
+    x0 = codec.to_vector(s0)
+    m0 = plant.measure()
+    for key in measurements:
+        if key not in m0:
+            raise KeyError(f"plant measurement {key!r} of the connection table is not in plant.measure() "
+                           f"(has {sorted(m0)})")
+    spec: list[tuple[str, int]] = [(k, int(np.size(m0[k]))) for k in measurements]
+    out_names: list[str] = []
+    groups: dict[str, slice] = {}
+    for k, n in spec:
+        groups[measurements[k]] = slice(len(out_names), len(out_names) + n)
+        out_names += labels(measurements[k], n)
+    R0 = None
+    for k in extra_outputs:
+        if k == "object_rotation":
+            if "object_R" not in m0:
+                continue
+            R0 = np.asarray(m0["object_R"], dtype=float).reshape(3, 3)
+            n = 3
+        elif k in m0:
+            n = int(np.size(m0[k]))
+        else:
+            continue
+        spec.append((k, n))
+        groups[k] = slice(len(out_names), len(out_names) + n)
+        out_names += labels(k, n)
+    y0 = _measure_vector(m0, spec, R0)
+
+    ex = eps_x * np.maximum(1.0, np.abs(x0))
+    if eps_u is None:
+        eps_u = 1e-4 * max(1.0, float(np.max(np.abs(u0))) if u0.size else 1.0)
+    eu = np.full(u0.size, float(eps_u))
+    Phi, Gam, C = _plant_fd(plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, True)
+
+    # drop components that neither move nor influence anything (time, held inputs, ...)
+    n = x0.size
+    eye = np.eye(n)
+    static = np.array([np.allclose(Phi[:, i], eye[:, i], atol=1e-12) and np.allclose(Phi[i, :], eye[i, :], atol=1e-12)
+                       and np.allclose(Gam[i, :], 0.0, atol=1e-12) and np.allclose(C[:, i], 0.0, atol=1e-12)
+                       for i in range(n)])
+    kept = np.flatnonzero(~static)
+    Pk, Gk, Ck = Phi[np.ix_(kept, kept)], Gam[kept, :], C[:, kept]
+    A, B = _continuous_from_step(Pk, Gk, delta)
+
+    rel = float("nan")
+    if check:
+        Phi2, Gam2, _ = _plant_fd(plant, codec, s0, x0, u0, 2 * delta, ex, eu, spec, R0, False)
+        A2, _ = _continuous_from_step(Phi2[np.ix_(kept, kept)], Gam2[kept, :], 2 * delta)
+        rel = _eig_rel_change(np.linalg.eigvals(A), np.linalg.eigvals(A2))
+
+    snames = [codec.names[i] for i in kept]
+    sys = ct.ss(A, B, Ck, np.zeros((Ck.shape[0], u0.size)), inputs=labels("tau", u0.size),
+                outputs=out_names, states=[f"{name}.{s}" for s in snames], name=name)
+    return PlantLinearization(sys=sys, x0=x0, u0=u0, y0=y0, state_names=snames, kept=kept, Phi=Pk,
+                              Gamma=Gk, delta=float(delta), eig_rel_change=rel, output_groups=groups)
+
+
+def _eig_rel_change(e1: np.ndarray, e2: np.ndarray) -> float:
+    """Largest distance from each eigenvalue of e1 to its nearest in e2, relative for |lam| > 1 s^-1."""
+    e2 = np.asarray(e2)
+    worst = 0.0
+    for lam in e1:
+        d = np.min(np.abs(e2 - lam))
+        worst = max(worst, d / max(abs(lam), 1.0))
+    return float(worst)
+
+
+# --------------------------------------------------------------------------------------
+# controller
+# --------------------------------------------------------------------------------------
+class SampledController(Protocol):
+    """What :func:`linearize_controller` needs from a sampled controller (e.g. the FMU).
+
+    ``inputs`` / ``outputs`` map base names to sizes.  ``set_input(name, values)``,
+    ``get_output(name) -> array``, ``do_step(t, h)``, ``get_state() -> token``,
+    ``set_state(token)``.  :class:`cosim.linear_fmu.FmuController` implements it with fmpy.
+    """
+
+    inputs: dict[str, int]
+    outputs: dict[str, int]
+
+    def set_input(self, name: str, values: np.ndarray) -> None: ...
+    def get_input(self, name: str) -> np.ndarray: ...
+    def get_output(self, name: str) -> np.ndarray: ...
+    def do_step(self, t: float, h: float) -> None: ...
+    def get_state(self) -> Any: ...
+    def set_state(self, token: Any) -> None: ...
+
+
+@dataclass
+class ControllerLinearization:
+    """A linearized sampled controller.
+
+    Attributes
+    ----------
+    sys
+        Continuous ``control.StateSpace``: inputs the FMU inputs (feedback first, then
+        references), outputs ``tau[i]``; states ``z[j]`` (the servo integrals) if found.
+    D
+        ``d tau / d u``, (nq, nu).
+    Cz
+        ``d tau / d z``, (nq, nz) (``nz = 0`` when ``kI = 0``).
+    Ez
+        ``d z' / d u``, (nz, nu).
+    input_groups
+        Input base name -> slice into ``sys.inputs``.
+    extra
+        Output name -> (d output / d u) for the other probed outputs (``f_int``, ``y_est``, ...).
+    """
+
+    sys: ct.StateSpace
+    D: np.ndarray
+    Cz: np.ndarray
+    Ez: np.ndarray
+    u0: np.ndarray
+    tau0: np.ndarray
+    input_groups: dict[str, slice]
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def discrete(self, H: float, name: str = "ctrl") -> ct.StateSpace:
+        """The sampled controller at macro step ``H``: ``z_{k+1} = z_k + H Ez u_k``."""
+        s = self.sys
+        nz = self.Cz.shape[1]
+        return ct.ss(np.eye(nz), H * self.Ez, self.Cz, self.D, H, inputs=s.input_labels,
+                     outputs=s.output_labels, states=s.state_labels, name=name)
+
+
+def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
+                         feedback: Sequence[str] = ("q", "qd", "f"),
+                         references: Sequence[str] = ("q_ref", "y_ref", "F_ref", "f_int_ref"),
+                         output: str = "tau", integral_input: str = "f_int_ref",
+                         integral_output: str = "f_int", extra_outputs: Sequence[str] = ("f_int", "y_est", "yd_est"),
+                         eps: float = 1e-6, integral_tol: float = 1e-9,
+                         name: str = "ctrl") -> ControllerLinearization:
+    """Linearize a sampled controller around its current inputs and internal state.
+
+    Parameters
+    ----------
+    ctrl
+        A :class:`SampledController` with the operating-point inputs set.  Its state
+        is restored after every probe and on return.
+    t0, h
+        Time and step of the probing ``doStep`` calls (``h`` only moves the integral).
+    feedback, references
+        Input base names, feedback inputs (connected to the plant) first.
+    output
+        The output whose derivatives are wanted (``tau``).
+    integral_input, integral_output
+        The servo reference (``f_int_ref``) and the measured quantity it is compared
+        with (``f_int``): ``z' = integral_input - integral_output``.
+    extra_outputs
+        Other outputs to differentiate (for mode labelling).
+    eps
+        Relative input perturbation ``eps * max(1, |u_i|)``.
+    integral_tol
+        Integral gains below ``integral_tol * max|D|`` are taken as zero (no states).
+
+    Returns
+    -------
+    ControllerLinearization
+    """
+    names = [n for n in (*feedback, *references) if n in ctrl.inputs]
+    missing = [n for n in feedback if n not in ctrl.inputs]
+    if missing:
+        raise KeyError(f"controller has no input(s) {missing}; inputs are {sorted(ctrl.inputs)}")
+    if output not in ctrl.outputs:
+        raise KeyError(f"controller has no output {output!r}; outputs are {sorted(ctrl.outputs)}")
+    groups, u_labels, u0_parts = {}, [], []
+    for n in names:
+        k = ctrl.inputs[n]
+        groups[n] = slice(len(u_labels), len(u_labels) + k)
+        u_labels += labels(n, k)
+        u0_parts.append(np.asarray(ctrl.get_input(n), dtype=float).ravel())
+    u0 = np.concatenate(u0_parts)
+    extras = [o for o in extra_outputs if o in ctrl.outputs]
+    token = ctrl.get_state()
+
+    def set_all(u):
+        for n in names:
+            ctrl.set_input(n, u[groups[n]])
+
+    def one(u, two_steps=False):
+        ctrl.set_state(token)
+        set_all(u)
+        ctrl.do_step(t0, h)
+        out = np.asarray(ctrl.get_output(output), dtype=float).ravel().copy()
+        ext = {o: np.asarray(ctrl.get_output(o), dtype=float).ravel().copy() for o in extras}
+        if two_steps:
+            set_all(u0)
+            ctrl.do_step(t0 + h, h)
+            out2 = np.asarray(ctrl.get_output(output), dtype=float).ravel().copy()
+            return out, ext, out2
+        return out, ext, None
+
+    try:
+        tau0, ext0, _ = one(u0)
+        nu, nq = u0.size, tau0.size
+        D = np.zeros((nq, nu))
+        X = {o: np.zeros((ext0[o].size, nu)) for o in extras}
+        ev = eps * np.maximum(1.0, np.abs(u0))
+        for i in range(nu):
+            du = np.zeros(nu)
+            du[i] = ev[i]
+            tp, ep, _ = one(u0 + du)
+            tm, em, _ = one(u0 - du)
+            D[:, i] = (tp - tm) / (2 * ev[i])
+            for o in extras:
+                X[o][:, i] = (ep[o] - em[o]) / (2 * ev[i])
+        # integral gain: perturb the servo reference in step 1, read tau of step 2
+        Cz = np.zeros((nq, 0))
+        Ez = np.zeros((0, nu))
+        if integral_input in groups:
+            sl = groups[integral_input]
+            npairs = sl.stop - sl.start
+            Cz_full = np.zeros((nq, npairs))
+            for j in range(npairs):
+                du = np.zeros(nu)
+                du[sl.start + j] = ev[sl.start + j]
+                _, _, t2p = one(u0 + du, True)
+                _, _, t2m = one(u0 - du, True)
+                Cz_full[:, j] = (t2p - t2m) / (2 * ev[sl.start + j] * h)
+            if np.max(np.abs(Cz_full), initial=0.0) > integral_tol * max(1.0, np.max(np.abs(D))):
+                if integral_output not in X:
+                    raise KeyError(f"integral state found but output {integral_output!r} is not probed")
+                Cz = Cz_full
+                Ez = -X[integral_output].copy()
+                Ez[:, sl] += np.eye(npairs)
+    finally:
+        ctrl.set_state(token)
+        set_all(u0)
+    nz = Cz.shape[1]
+    sys = ct.ss(np.zeros((nz, nz)), Ez, Cz, D, inputs=u_labels, outputs=labels(output, nq),
+                states=[f"{name}.z[{j}]" for j in range(nz)], name=name)
+    return ControllerLinearization(sys=sys, D=D, Cz=Cz, Ez=Ez, u0=u0, tau0=tau0, input_groups=groups, extra=X)
