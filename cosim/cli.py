@@ -1,0 +1,114 @@
+"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep`` (also ``python -m cosim``)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tomllib
+from pathlib import Path
+from typing import Sequence
+
+__all__ = ["main", "build_parser"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``cosim`` command."""
+    p = argparse.ArgumentParser(prog="cosim", description="Co-simulation of the object impedance controller FMU with the Exudyn plant.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def common(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("scenario", help="built-in scenario name (see `cosim scenarios`) or path to a .toml file")
+        sp.add_argument("--out", required=True, type=Path, help="output directory")
+        sp.add_argument("--t-end", type=float, help="simulated time [s] (default: the scenario's)")
+        sp.add_argument("--macro-step", type=float, help="communication step H [s] (default: the scenario's)")
+        sp.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the controller FMU")
+        sp.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="co-simulation order")
+        sp.add_argument("--fmu", type=Path, help="controller FMU file (default: the built FMU of the scenario's robot)")
+        sp.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scenario key, e.g. --set controller.kP=0.3 (repeatable; VALUE is TOML)")
+
+    r = sub.add_parser("run", help="run one scenario")
+    common(r)
+    r.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    s = sub.add_parser("sweep", help="run a scenario over parameter values in parallel (Dask)")
+    common(s)
+    s.add_argument("--param", action="append", required=True, metavar="KEY=V1,V2,...",
+                   help="swept key and values (repeatable: the grid is the Cartesian product)")
+    s.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
+    s.add_argument("--scheduler", choices=("distributed", "processes", "threads", "sync"), default="distributed",
+                   help="Dask scheduler (default: a LocalCluster)")
+    return p
+
+
+def _overrides(args: argparse.Namespace) -> dict:
+    from .scenario import parse_override
+
+    ov = dict(parse_override(s) for s in args.set)
+    for key, val in (("t_end", args.t_end), ("macro_step", args.macro_step), ("fmi_version", args.fmi),
+                     ("order", args.order)):
+        if val is not None:
+            ov[f"simulation.{key}"] = val
+    return ov
+
+
+def _parse_param(text: str) -> tuple[str, list]:
+    if "=" not in text:
+        raise SystemExit(f"cosim sweep: --param {text!r}: expected KEY=V1,V2,...")
+    key, vals = text.split("=", 1)
+    try:
+        values = tomllib.loads(f"v = [{vals}]")["v"]
+    except tomllib.TOMLDecodeError:
+        values = [v.strip() for v in vals.split(",")]
+    if not values:
+        raise SystemExit(f"cosim sweep: --param {text!r}: no values")
+    return key.strip(), values
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``cosim`` console script; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    from .scenario import ScenarioError
+
+    if args.command == "scenarios":
+        from .scenario import builtin_scenarios
+
+        for name, path in builtin_scenarios().items():
+            try:
+                desc = tomllib.loads(path.read_text()).get("description", "").strip().splitlines()[0]
+            except (tomllib.TOMLDecodeError, IndexError):
+                desc = ""
+            print(f"{name:34s} {desc}")
+        return 0
+    try:
+        ov = _overrides(args)
+        if args.command == "run":
+            from .master import run_scenario
+
+            res = run_scenario(args.scenario, args.out, fmu=args.fmu, overrides=ov, progress=not args.quiet,
+                               plots=not args.no_plots)
+            s = res.summary
+            print(f"{s['scenario']}: {s['status']}, t = {s['t_reached']:.4g} s, wall {s['wall_time_s']:.1f} s "
+                  f"(realtime factor {s['realtime_factor'] or 0:.3g}); results in {args.out}")
+            if not res.ok:
+                print(f"cosim: {s['failure']}; results up to then are in {args.out}", file=sys.stderr)
+                return 2
+            return 0
+        from .sweep import run_sweep
+
+        grid = dict(_parse_param(p) for p in args.param)
+        table = run_sweep(args.scenario, grid, args.out, fmu=args.fmu, overrides=ov, workers=args.workers,
+                          scheduler=args.scheduler)
+        print(json.dumps(table, indent=1))
+        return 0 if all(r["status"] == "ok" for r in table) else 2
+    except ScenarioError as exc:
+        print(f"cosim: scenario error: {exc}", file=sys.stderr)
+        return 1
+    except FileNotFoundError as exc:
+        print(f"cosim: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,210 @@
+"""Low-level access to the controller FMU (FMI 2 or FMI 3 co-simulation) through fmpy.
+
+:class:`ControllerFMU` reads the model description once, precomputes ctypes value-reference
+arrays for the packed real input and output buffers of the connection table, and calls the
+FMI C functions directly with pointers into preallocated numpy buffers: no list is built per
+macro step.  FMI error statuses raise :class:`FMUError`.
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["FMUError", "ControllerFMU"]
+
+
+class FMUError(RuntimeError):
+    """An FMI call returned an error status (or the FMU does not fit the connection table)."""
+
+
+_ELEM = re.compile(r"^(?P<base>[A-Za-z_][A-Za-z_0-9]*)(\[(?P<idx>[0-9, ]+)\])?$")
+
+
+class ControllerFMU:
+    """One instance of the controller FMU.
+
+    Parameters
+    ----------
+    path
+        The ``.fmu`` file.
+    fmi_version
+        2 or 3 (must match the FMU).
+    instance_name
+        FMI instance name.
+    """
+
+    def __init__(self, path: str | Path, fmi_version: int, instance_name: str = "controller") -> None:
+        from fmpy import extract, read_model_description
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FMUError(f"controller FMU not found: {self.path} (build it with `python -m fmu_controller build --out DIR`)")
+        self.md = read_model_description(str(self.path))
+        if str(self.md.fmiVersion)[0] != str(fmi_version):
+            raise FMUError(f"{self.path} is an FMI {self.md.fmiVersion} FMU, but FMI {fmi_version} was requested")
+        self.fmi_version = fmi_version
+        self._unzip = extract(str(self.path))
+        cs = self.md.coSimulation
+        if cs is None:
+            raise FMUError(f"{self.path} has no co-simulation interface")
+        kw = dict(guid=self.md.guid, unzipDirectory=self._unzip, modelIdentifier=cs.modelIdentifier,
+                  instanceName=instance_name)
+        if fmi_version == 2:
+            from fmpy.fmi2 import FMU2Slave
+            self.fmu = FMU2Slave(**kw)
+        else:
+            from fmpy.fmi3 import FMU3Slave
+            self.fmu = FMU3Slave(**kw)
+        # base name -> (type, causality, list of VRs in element order (FMI 2) or [vr] (FMI 3), n elements)
+        self.vars: dict[str, dict[str, Any]] = {}
+        for v in self.md.modelVariables:
+            m = _ELEM.match(v.name)
+            if not m:
+                continue
+            base = m.group("base")
+            entry = self.vars.setdefault(base, {"type": v.type, "causality": v.causality, "vrs": [], "n": 0})
+            if fmi_version == 2:
+                entry["vrs"].append(v.valueReference)
+                entry["n"] += 1
+            else:
+                n = int(np.prod(v.shape)) if getattr(v, "shape", None) else 1
+                if v.dimensions and not getattr(v, "shape", None):
+                    n = int(np.prod([int(d.start) for d in v.dimensions]))
+                entry["vrs"].append(v.valueReference)
+                entry["n"] += n
+        self._instantiated = False
+        self._in_ptr = self._out_ptr = None
+
+    # ----------------------------------------------------------------- lifecycle
+    def instantiate(self, start_time: float = 0.0) -> None:
+        """Instantiate (and for FMI 2 set up the experiment)."""
+        try:
+            self.fmu.instantiate()
+            self._instantiated = True
+            if self.fmi_version == 2:
+                self.fmu.setupExperiment(startTime=start_time)
+        except Exception as exc:  # fmpy raises FMICallException or Exception
+            raise FMUError(f"instantiating {self.path.name} failed: {exc}") from exc
+        self._t0 = start_time
+
+    def enter_initialization(self) -> None:
+        try:
+            if self.fmi_version == 2:
+                self.fmu.enterInitializationMode()
+            else:
+                self.fmu.enterInitializationMode(startTime=self._t0)
+        except Exception as exc:
+            raise FMUError(f"enterInitializationMode failed: {exc}") from exc
+
+    def exit_initialization(self) -> None:
+        try:
+            self.fmu.exitInitializationMode()
+        except Exception as exc:
+            raise FMUError(f"exitInitializationMode failed (check the parameters; the FMU log says why): {exc}") from exc
+
+    def close(self) -> None:
+        """Terminate and free the instance, remove the extracted files."""
+        if self._instantiated:
+            try:
+                self.fmu.terminate()
+            except Exception:
+                pass
+            try:
+                self.fmu.freeInstance()
+            except Exception:
+                pass
+            self._instantiated = False
+        shutil.rmtree(self._unzip, ignore_errors=True)
+
+    # ----------------------------------------------------------------- variables
+    def size(self, name: str) -> int:
+        if name not in self.vars:
+            raise FMUError(f"{self.path.name} has no variable '{name}'")
+        return self.vars[name]["n"]
+
+    def set_values(self, name: str, values: Sequence[Any]) -> None:
+        """Set one (scalar or array) variable with the friendly fmpy API (initialization only)."""
+        e = self.vars.get(name)
+        if e is None:
+            raise FMUError(f"{self.path.name} has no variable '{name}'")
+        vals = list(values)
+        if len(vals) != e["n"]:
+            raise FMUError(f"variable '{name}' has {e['n']} elements, got {len(vals)} values")
+        t = e["type"]
+        f = self.fmu
+        try:
+            if t in ("Real", "Float64"):
+                (f.setReal if self.fmi_version == 2 else f.setFloat64)(e["vrs"], [float(x) for x in vals])
+            elif t in ("Integer", "Int32"):
+                (f.setInteger if self.fmi_version == 2 else f.setInt32)(e["vrs"], [int(x) for x in vals])
+            elif t == "Boolean":
+                f.setBoolean(e["vrs"], [bool(x) for x in vals])
+            else:
+                raise FMUError(f"variable '{name}' has unsupported type {t}")
+        except FMUError:
+            raise
+        except Exception as exc:
+            raise FMUError(f"setting '{name}' = {vals} failed: {exc}") from exc
+
+    def get_values(self, name: str) -> list:
+        e = self.vars.get(name)
+        if e is None:
+            raise FMUError(f"{self.path.name} has no variable '{name}'")
+        t = e["type"]
+        f = self.fmu
+        if self.fmi_version == 2:
+            g = {"Real": f.getReal, "Integer": f.getInteger, "Boolean": f.getBoolean}[t]
+            return g(e["vrs"])
+        g = {"Float64": f.getFloat64, "Int32": f.getInt32, "Boolean": f.getBoolean}[t]
+        return g(e["vrs"], e["n"])
+
+    # ----------------------------------------------------------------- fast exchange
+    def _vr_array(self, names: Sequence[str], sizes: Sequence[int]):
+        vrs: list[int] = []
+        for name, n in zip(names, sizes):
+            if self.size(name) != n:
+                raise FMUError(f"FMU variable '{name}' has {self.size(name)} elements, the connection table expects {n}")
+            vrs += self.vars[name]["vrs"]
+        return (ctypes.c_uint * len(vrs))(*vrs), len(vrs)
+
+    def bind(self, in_names: Sequence[str], in_sizes: Sequence[int], in_buf: np.ndarray,
+             out_names: Sequence[str], out_sizes: Sequence[int], out_buf: np.ndarray) -> None:
+        """Bind the packed real input/output buffers (float64, C-contiguous) to VR arrays."""
+        for b in (in_buf, out_buf):
+            if b.dtype != np.float64 or not b.flags.c_contiguous:
+                raise FMUError("exchange buffers must be C-contiguous float64 arrays")
+        self._in_vr, self._n_in_vr = self._vr_array(in_names, in_sizes)
+        self._out_vr, self._n_out_vr = self._vr_array(out_names, out_sizes)
+        self._in_buf, self._out_buf = in_buf, out_buf
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._in_ptr = in_buf.ctypes.data_as(dp)
+        self._out_ptr = out_buf.ctypes.data_as(dp)
+        self._n_in, self._n_out = in_buf.size, out_buf.size
+        f, c = self.fmu, None
+        if self.fmi_version == 2:
+            self._set = lambda: f.fmi2SetReal(f.component, self._in_vr, self._n_in_vr, self._in_ptr)
+            self._get = lambda: f.fmi2GetReal(f.component, self._out_vr, self._n_out_vr, self._out_ptr)
+        else:
+            self._set = lambda: f.fmi3SetFloat64(f.component, self._in_vr, self._n_in_vr, self._in_ptr, self._n_in)
+            self._get = lambda: f.fmi3GetFloat64(f.component, self._out_vr, self._n_out_vr, self._out_ptr, self._n_out)
+        del c
+
+    def set_inputs(self) -> None:
+        """Send the bound input buffer to the FMU."""
+        self._set()
+
+    def get_outputs(self) -> None:
+        """Read the FMU outputs into the bound output buffer."""
+        self._get()
+
+    def do_step(self, t: float, h: float) -> None:
+        """doStep(t, h); raises the fmpy exception on an error status."""
+        if self.fmi_version == 2:
+            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
+        else:
+            self.fmu.doStep(t, h)

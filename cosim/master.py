@@ -1,0 +1,399 @@
+"""The co-simulation master: controller FMU (fmpy, FMI 2 or 3) + Exudyn plant.
+
+Fixed macro (communication) step ``H``; the plant integrates each macro step with its own
+internal step.  Two orders (see ``docs/cosim.md``):
+
+``gauss-seidel``
+    At ``t_k``: measure the plant, set the FMU inputs, ``doStep(t_k, H)``, read ``tau`` (computed
+    from the inputs sampled at ``t_k``), then advance the plant over ``[t_k, t_k + H)`` with it.
+``jacobi``
+    Both sub-systems advance in parallel from the values exchanged at ``t_k``: the plant uses the
+    ``tau`` available at ``t_k`` (computed by the previous ``doStep`` from the inputs at
+    ``t_{k-1}``), i.e. one macro step of delay.
+
+Signals are exchanged through preallocated buffers laid out by the connection table
+(:mod:`cosim.connections`); signals are recorded at the decimated ``record_interval``.  Divergence
+(plant error, FMU error status, non-finite value, ``|qd| > qd_max``, object drift beyond
+``object_drift_max``) stops the run: the result carries ``status = "failed"`` and a
+``failure`` message with the time and the cause, and everything recorded so far.
+"""
+from __future__ import annotations
+
+import inspect
+import math
+import sys
+import time as _time
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .connections import FMU_MONITOR, FMU_TO_PLANT, MASTER_TO_FMU, ConnectionTable
+from .fmu_io import ControllerFMU, FMUError
+from .profiles import SignalProfile
+from .results import Channel, Recorder, Result, element_labels
+from .rotations import euler_xyz, rotation_angle
+from .scenario import DISTURBANCE_SIGNALS, REFERENCE_SIGNALS, Scenario, ScenarioError, load_scenario
+
+__all__ = ["CoSimulation", "run_scenario", "default_fmu_path", "SIM_SHORTCUTS"]
+
+#: Keyword arguments of :func:`run_scenario` that map to ``simulation.<key>``.
+SIM_SHORTCUTS = ("t_end", "macro_step", "fmi_version", "order", "record_interval", "qd_max", "object_drift_max")
+
+_KIND = {  # recording layout of each channel: label kind
+    "q": "joint", "qd": "joint", "q_ref": "joint", "tau": "joint", "qdd_cmd": "joint",
+    "f": "contact", "contact_deflection": "contact", "contact_velocity": "contact",
+    "y_ref": "pose", "y_est": "pose", "dy": "pose",
+    "F_ref": "wrench", "F_est": "wrench", "object_wrench": "wrench",
+    "f_int": "pairs", "f_int_ref": "pairs",
+    "object_position": "xyz", "object_euler": "xyz", "object_velocity": "xyz", "object_omega": "xyz",
+}
+
+
+def default_fmu_path(robot: str, fmi_version: int) -> Path:
+    """The built controller FMU for ``robot`` (``fmu_controller.fmu_path``)."""
+    try:
+        from fmu_controller import fmu_path
+    except ImportError as exc:  # pragma: no cover - depends on the FMU package
+        raise FMUError(f"fmu_controller.fmu_path is not available ({exc}); pass fmu=PATH") from exc
+    return Path(fmu_path(Path(robot).stem if robot.endswith(".urdf") else robot, fmi_version))
+
+
+class _Failure(Exception):
+    pass
+
+
+class CoSimulation:
+    """One co-simulation run of a validated :class:`~cosim.scenario.Scenario`.
+
+    Parameters
+    ----------
+    scenario
+        The scenario (``t_end``, ``macro_step``, ``fmi_version``, ``order`` come from its
+        ``[simulation]`` table).
+    fmu
+        Path of the controller FMU; default :func:`default_fmu_path`.
+    plant_factory
+        Callable ``(robot, grasp, **options) -> plant``; default ``plant_exudyn.build_plant``.
+    progress
+        Show a progress bar on stderr.
+    """
+
+    def __init__(self, scenario: Scenario, fmu: str | Path | None = None, plant_factory: Any = None,
+                 progress: bool = False) -> None:
+        from fmu_controller.robot import load_robot
+
+        self.scenario = scenario
+        self.robot = load_robot(scenario.robot)
+        self.table = ConnectionTable(self.robot)
+        self.fmu_file = Path(fmu) if fmu is not None else default_fmu_path(scenario.robot, scenario.fmi_version)
+        if plant_factory is None:
+            from plant_exudyn import build_plant as plant_factory  # noqa: N813
+        self.plant_factory = plant_factory
+        self.progress = progress
+
+    # ------------------------------------------------------------------ helpers
+    def _build_plant(self, disturbance: Any = None) -> Any:
+        sc = self.scenario
+        if "disturbance" in sc.plant:
+            raise ScenarioError(f"{sc.source}: 'plant.disturbance' is set by the master: declare it as "
+                                "[disturbances.object_wrench] profiles instead")
+        opts = dict(sc.plant)
+        if disturbance is not None:
+            opts["disturbance"] = disturbance
+        try:
+            sig = inspect.signature(self.plant_factory)
+            if not any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values()):
+                for key in sc.plant:
+                    if key not in sig.parameters or key in ("robot", "grasp"):
+                        allowed = [k for k in sig.parameters if k not in ("robot", "grasp")]
+                        raise ScenarioError(f"{sc.source}: unknown key 'plant.{key}' (plant options: {', '.join(allowed)})")
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, ScenarioError):
+                raise
+        try:
+            return self.plant_factory(sc.robot, sc.grasp, **opts)
+        except TypeError as exc:
+            raise ScenarioError(f"{sc.source}: bad [plant] options: {exc}") from None
+
+    def _channels(self, with_disturbance: bool) -> list[Channel]:
+        tb, rows = self.table, self.robot.contact_rows
+        chans: list[Channel] = []
+
+        def add(name: str, n: int, units: tuple[str, ...] | list[str]) -> None:
+            chans.append(Channel(name, element_labels(name, n, _KIND.get(name, ""), rows), list(units)))
+
+        for c, _ in tb.inputs:
+            add(c.target, tb.size(c), tb.units(c))
+        for c, _ in tb.outputs:
+            add(c.source, tb.size(c), tb.units(c))
+        lin_ang = ("m", "m", "m", "rad", "rad", "rad") if rows == 6 else ("m", "m", "m")
+        nx = self.robot.nx
+        add("object_position", 3, ("m",) * 3)
+        add("object_euler", 3, ("rad",) * 3)
+        add("object_velocity", 3, ("m/s",) * 3)
+        add("object_omega", 3, ("rad/s",) * 3)
+        add("contact_deflection", nx, [lin_ang[i % rows] for i in range(nx)])
+        add("contact_velocity", nx, [lin_ang[i % rows] + "/s" for i in range(nx)])
+        if with_disturbance:
+            add("object_wrench", 6, ("N", "N", "N", "N.m", "N.m", "N.m"))
+        return chans
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> Result:
+        """Run the scenario; never raises on divergence (see ``Result.summary['status']``)."""
+        sc, tb, robot = self.scenario, self.table, self.robot
+        H = sc.macro_step
+        n_steps = max(1, int(round(sc.t_end / H)))
+        if abs(n_steps * H - sc.t_end) > 1e-9 * max(1.0, sc.t_end):
+            raise ScenarioError(f"{sc.source}: simulation.t_end = {sc.t_end} is not a multiple of macro_step = {H}")
+        rec_every = max(1, int(round(sc.simulation["record_interval"] / H)))
+        jacobi = sc.simulation["order"] == "jacobi"
+        qd_max = float(sc.simulation["qd_max"])
+        drift_max = float(sc.simulation["object_drift_max"])
+        sizes = tb.sizes
+
+        # signals generated by the master
+        refs = {name: SignalProfile(name, tb.size(c), sc.references.get(name, ())) for c in MASTER_TO_FMU
+                for name in [c.target]}
+        dist = None
+        if sc.disturbances.get("object_wrench"):
+            dist = SignalProfile("object_wrench", DISTURBANCE_SIGNALS["object_wrench"], sc.disturbances["object_wrench"])
+
+        # the plant evaluates the disturbance at its own internal steps (exact profile times)
+        plant = self._build_plant(None if dist is None else (lambda tt: dist.evaluate(tt).copy()))
+        fmu = ControllerFMU(self.fmu_file, sc.fmi_version)
+        u = np.zeros(tb.n_in)
+        y = np.zeros(tb.n_out)
+        tau_applied = np.zeros(robot.nq)
+        rec = Recorder(self._channels(dist is not None), n_steps // rec_every + 3)
+        ch = rec.channels
+        sl_in = [(ch[c.target].sl, s) for c, s in tb.inputs]
+        sl_out = [(ch[c.source].sl, s) for c, s in tb.outputs]
+        sl_pl = [(ch[n].sl, n) for n in ("object_velocity", "object_omega", "contact_deflection", "contact_velocity")]
+        sl_pos, sl_eul = ch["object_position"].sl, ch["object_euler"].sl
+        sl_w = ch["object_wrench"].sl if dist is not None else None
+        s_tau = tb.output_slice["tau"]
+        s_qd = tb.input_slice["qd"]
+        ref_slices = [(refs[c.target], tb.input_slice[c.target]) for c in MASTER_TO_FMU]
+        ref_varying = [(sig, s) for sig, s in ref_slices if not sig.constant]
+
+        t0 = float(plant.time)
+        state = {"t": t0, "k": 0, "failure": None}
+        max_drift = max_rot = 0.0
+        max_qd = 0.0
+        wall0 = _time.perf_counter()
+        bar = None
+        m = None
+        try:
+            m = plant.measure()
+            p0 = np.array(m["object_position"], dtype=float)
+            R0 = np.array(m["object_R"], dtype=float)
+            fmu.instantiate(t0)
+            for name, vals in sc.controller.items():
+                fmu.set_values(name, vals)
+            fmu.enter_initialization()
+            tb.copy_measurements(m, u)
+            refs["q_ref"].bind(m["q"])
+            for sig, s in ref_slices:
+                u[s] = sig.evaluate(t0)
+            fmu.bind([c.target for c, _ in tb.inputs], [tb.size(c) for c, _ in tb.inputs], u,
+                     [c.source for c, _ in tb.outputs], [tb.size(c) for c, _ in tb.outputs], y)
+            fmu.set_inputs()
+            fmu.exit_initialization()
+            fmu.get_outputs()
+            refs["y_ref"].bind(y[tb.output_slice["y_est"]])
+            u[tb.input_slice["y_ref"]] = refs["y_ref"].evaluate(t0)
+            tau_applied[:] = y[s_tau]  # Jacobi: the output available at t0
+            if self.progress:
+                from tqdm import tqdm
+                bar = tqdm(total=n_steps, file=sys.stderr, unit="step", mininterval=0.5,
+                           desc=f"{sc.name} (H={H * 1e3:g} ms)", leave=True)
+            bar_every = max(1, n_steps // 200)
+
+            for k in range(n_steps + 1):
+                t = t0 + k * H
+                state["t"], state["k"] = t, k
+                if k > 0:
+                    m = plant.measure()
+                    tb.copy_measurements(m, u)
+                for sig, s in ref_varying:
+                    u[s] = sig.evaluate(t)
+                # divergence checks on the measurement
+                qdm = float(np.max(np.abs(u[s_qd])))
+                if not math.isfinite(float(u.sum())):
+                    raise _Failure("non-finite plant measurement (q, qd or f)")
+                if qdm > qd_max:
+                    raise _Failure(f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s")
+                max_qd = max(max_qd, qdm)
+                P, R = m["object_position"], m["object_R"]
+                d = P - p0
+                drift = math.sqrt(float(d @ d))
+                if drift > max_drift:
+                    max_drift = drift
+                    if drift > drift_max:
+                        raise _Failure(f"object drifted {drift:.3g} m from its start (object_drift_max = {drift_max:g} m)")
+                cr = (float(np.sum(R * R0)) - 1.0) * 0.5
+                rot = math.acos(min(1.0, max(-1.0, cr)))
+                if rot > max_rot:
+                    max_rot = rot
+                state["R_last"] = R
+                # controller
+                fmu.set_inputs()
+                try:
+                    fmu.do_step(t, H)
+                except Exception as exc:
+                    raise _Failure(f"controller FMU doStep failed: {exc}") from None
+                fmu.get_outputs()
+                if not math.isfinite(float(y.sum())):
+                    raise _Failure("non-finite controller output (tau or diagnostics)")
+                if dist is not None:
+                    w = dist.evaluate(t)
+                if k % rec_every == 0 or k == n_steps:
+                    self._record(rec.row(t), u, y, m, sl_in, sl_out, sl_pl, sl_pos, sl_eul,
+                                 sl_w, w if dist is not None else None)
+                if k == n_steps:
+                    break
+                # plant over [t, t + H)
+                if jacobi:
+                    plant.step(tau_applied, H)
+                    tau_applied[:] = y[s_tau]
+                else:
+                    plant.step(y[s_tau], H)
+                if bar is not None and k % bar_every == 0:
+                    bar.update(bar_every)
+        except _Failure as exc:
+            state["failure"] = f"diverged at t = {state['t']:.4f} s: {exc}"
+        except FMUError as exc:
+            state["failure"] = f"controller FMU error at t = {state['t']:.4f} s: {exc}"
+        except ScenarioError:
+            fmu.close()
+            raise
+        except Exception as exc:  # PlantError and anything raised inside the plant or fmpy
+            name = type(exc).__name__
+            state["failure"] = f"{'plant' if name == 'PlantError' else name} failure at t = {state['t']:.4f} s: {exc}"
+        finally:
+            if bar is not None:
+                bar.close()
+        wall = _time.perf_counter() - wall0
+        if state["failure"] is not None and m is not None:
+            # keep the last measurement (at the failure time) in the time series
+            try:
+                if rec.n == 0 or rec.time[-1] < state["t"]:
+                    self._record(rec.row(state["t"]), u, y, m, sl_in, sl_out, sl_pl, sl_pos, sl_eul, None, None)
+            except Exception:
+                pass
+        fmu.close()
+        summary = self._summary(rec, state, wall, max_drift, max_rot, max_qd, p0 if m is not None else None, R0 if m is not None else None)
+        return Result(summary, rec, sc)
+
+    @staticmethod
+    def _record(row, u, y, m, sl_in, sl_out, sl_pl, sl_pos, sl_eul, sl_w, w) -> None:
+        for dst, src in sl_in:
+            row[dst] = u[src]
+        for dst, src in sl_out:
+            row[dst] = y[src]
+        for dst, name in sl_pl:
+            row[dst] = m[name]
+        row[sl_pos] = m["object_position"]
+        row[sl_eul] = euler_xyz(np.asarray(m["object_R"]))
+        if sl_w is not None:
+            row[sl_w] = w
+
+    def _summary(self, rec: Recorder, state: dict, wall: float, max_drift: float, max_rot: float,
+                 max_qd: float, p0, R0) -> dict[str, Any]:
+        sc = self.scenario
+        t = rec.time
+        t_reached = float(t[-1]) if rec.n else float(state["t"])
+        s: dict[str, Any] = {
+            "scenario": sc.name,
+            "description": sc.description,
+            "source": sc.source,
+            "robot": sc.robot,
+            "grasp": sc.grasp,
+            "status": "ok" if state["failure"] is None else "failed",
+            "failure": state["failure"],
+            "t_end": sc.t_end,
+            "t_reached": t_reached,
+            "macro_step": sc.macro_step,
+            "fmi_version": sc.fmi_version,
+            "order": sc.simulation["order"],
+            "fmu": str(self.fmu_file),
+            "wall_time_s": wall,
+            "realtime_factor": (t_reached - (t[0] if rec.n else 0.0)) / wall if wall > 0 else None,
+        }
+        if rec.n == 0:
+            return s
+        q = rec.get("q")[-1]
+        qref = rec.get("q_ref")[-1]
+        s["final_q_deg"] = np.degrees(q).tolist()
+        s["q_ref_deg"] = np.degrees(qref).tolist()
+        kj = sc.controller.get("Kj")
+        if kj is not None:
+            cmd = [i for i, v in enumerate(kj) if v != 0]
+            s["commanded_joints"] = [f"q{i + 1}" for i in cmd]
+            s["commanded_joint_error_deg"] = {f"q{i + 1}": float(np.degrees(q[i] - qref[i])) for i in cmd}
+        pos = rec.get("object_position")
+        s["object_position_initial"] = (p0 if p0 is not None else pos[0]).tolist()
+        s["object_position_final"] = pos[-1].tolist()
+        s["object_position_max_drift_m"] = max_drift
+        eul = rec.get("object_euler")
+        s["object_euler_initial_deg"] = np.degrees(eul[0]).tolist()
+        s["object_euler_final_deg"] = np.degrees(eul[-1]).tolist()
+        if R0 is not None and state.get("R_last") is not None:
+            s["object_rotation_change_deg"] = math.degrees(rotation_angle(np.asarray(state["R_last"]), R0))
+        s["object_rotation_max_deg"] = math.degrees(max_rot)
+        fint, fref = rec.get("f_int"), rec.get("f_int_ref")
+        last = t >= t_reached - 0.5
+        fin = fint[last].mean(axis=0)
+        scal = (lambda v: float(v[0])) if fint.shape[1] == 1 else (lambda v: v.tolist())
+        s["internal_force_final_N"] = scal(fin)
+        s["internal_force_ref_N"] = scal(fref[-1])
+        after = t >= min(2.0, 0.5 * t_reached)
+        s["internal_force_max_error_after_2s_N"] = float(np.max(np.abs(fint[after] - fref[after]))) if after.any() else None
+        s["max_abs_qd_rad_s"] = max_qd
+        s["n_steps"] = int(round((t_reached - t[0]) / sc.macro_step))
+        return s
+
+
+def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], out_dir: str | Path | None = None, *,
+                 fmu: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
+                 progress: bool = False, plots: bool = True, plant_factory: Any = None, **kwargs: Any) -> Result:
+    """Run a scenario and (optionally) write its results.
+
+    Parameters
+    ----------
+    scenario_or_path
+        Built-in name, ``.toml`` path, raw dictionary or :class:`Scenario`.
+    out_dir
+        If given, write timeseries.csv, summary.json and the plots there.
+    fmu
+        Controller FMU path (default: the built FMU of the scenario's robot).
+    overrides
+        Dotted-key overrides, e.g. ``{"controller.kP": 0.3}`` (the CLI's ``--set``).
+    progress, plots
+        Progress bar on stderr; write PNG plots with the results.
+    plant_factory
+        Replace ``plant_exudyn.build_plant`` (tests).
+    **kwargs
+        Shortcuts ``t_end``, ``macro_step``, ``fmi_version``, ``order``, ``record_interval``,
+        ``qd_max``, ``object_drift_max`` (-> ``simulation.<key>``); any other ``a__b=v`` means
+        the dotted key ``a.b``.
+
+    Returns
+    -------
+    Result
+        ``.summary`` (dict, as summary.json), ``.time`` and recorded arrays (``result["q"]``).
+        A diverged run returns ``summary["status"] == "failed"``; it does not raise.
+    """
+    ov: dict[str, Any] = dict(overrides or {})
+    for key, v in kwargs.items():
+        if v is None:
+            continue
+        ov[f"simulation.{key}" if key in SIM_SHORTCUTS else key.replace("__", ".")] = v
+    scenario = load_scenario(scenario_or_path, ov)
+    sim = CoSimulation(scenario, fmu=fmu, plant_factory=plant_factory, progress=progress)
+    result = sim.run()
+    if out_dir is not None:
+        result.write(out_dir, plots=plots)
+    return result

@@ -1,0 +1,176 @@
+"""Recording, summary and result files of a co-simulation run.
+
+:class:`Recorder` holds one preallocated array (rows = recorded instants, columns = every
+element of every channel); the master writes rows in place at the decimated record rate.
+:class:`Result` carries the arrays and the ``summary`` dictionary and writes
+``timeseries.csv``, ``summary.json`` and the plots.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from itertools import combinations
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+__all__ = ["Channel", "Recorder", "Result", "element_labels", "SUMMARY_KEYS"]
+
+#: Keys every summary.json holds (the issue's list plus status information).
+SUMMARY_KEYS = (
+    "scenario", "status", "failure", "t_end", "t_reached", "macro_step", "fmi_version", "order",
+    "wall_time_s", "realtime_factor", "final_q_deg", "q_ref_deg", "object_position_initial",
+    "object_position_final", "object_position_max_drift_m", "object_rotation_change_deg",
+    "object_rotation_max_deg", "internal_force_final_N", "internal_force_ref_N",
+)
+
+_POSE = ("x", "y", "z", "a", "b", "c")
+_WRENCH = ("fx", "fy", "fz", "mx", "my", "mz")
+_XYZ = ("x", "y", "z")
+
+
+def element_labels(name: str, n: int, kind: str, contact_rows: int = 6) -> list[str]:
+    """Column names of a channel: ``q1``..., ``object_position_x``, ``f1_x``/``t1_x``, ``f_int_12``."""
+    if kind == "joint":
+        return [f"{name}{i + 1}" for i in range(n)]
+    if kind == "pose":
+        return [f"{name}_{s}" for s in _POSE[:n]]
+    if kind == "wrench":
+        return [f"{name}_{s}" for s in _WRENCH[:n]]
+    if kind == "xyz":
+        return [f"{name}_{s}" for s in _XYZ[:n]]
+    if kind == "contact":  # per contact: linear x, y, z (+ angular x, y, z for hands)
+        out = []
+        for i in range(n // contact_rows):
+            for k in range(contact_rows):
+                lin = k < 3
+                out.append(f"{name}{i + 1}_{'' if lin else 'r'}{_XYZ[k % 3]}")
+        return out
+    if kind == "pairs":
+        nc = int(round((1 + math.sqrt(1 + 8 * n)) / 2))
+        return [f"{name}_{i + 1}{j + 1}" for i, j in combinations(range(nc), 2)][:n]
+    return [name] if n == 1 else [f"{name}{i + 1}" for i in range(n)]
+
+
+@dataclass
+class Channel:
+    """A recorded signal: name, element labels and units."""
+
+    name: str
+    labels: list[str]
+    units: list[str]
+    sl: slice = field(default_factory=lambda: slice(0))
+
+    @property
+    def size(self) -> int:
+        return len(self.labels)
+
+
+class Recorder:
+    """Preallocated storage for ``n_rows`` recorded instants of the given channels."""
+
+    def __init__(self, channels: Sequence[Channel], n_rows: int) -> None:
+        off = 1  # column 0 is time
+        self.channels: dict[str, Channel] = {}
+        for c in channels:
+            c.sl = slice(off, off + c.size)
+            off += c.size
+            self.channels[c.name] = c
+        self.data = np.full((n_rows, off), np.nan)
+        self.n = 0
+
+    def row(self, t: float) -> np.ndarray:
+        """Start a new row at time ``t`` and return it for in-place filling."""
+        r = self.data[self.n]
+        r[0] = t
+        self.n += 1
+        return r
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.data[: self.n, 0]
+
+    def get(self, name: str) -> np.ndarray:
+        """Recorded values of a channel, shape (rows, size)."""
+        return self.data[: self.n, self.channels[name].sl]
+
+    def header(self) -> list[str]:
+        cols = ["t [s]"]
+        for c in self.channels.values():
+            cols += [f"{l} [{u}]" if u else l for l, u in zip(c.labels, c.units)]
+        return cols
+
+
+class Result:
+    """Outcome of a run: ``summary`` (dict), recorded arrays, status.
+
+    Attributes
+    ----------
+    summary : dict
+        The content of summary.json.
+    time : ndarray
+        Recorded instants, s.
+    arrays : dict of ndarray
+        Recorded channel values by name, shape (len(time), size).
+    ok : bool
+        False when the run failed (``summary["failure"]`` says when and why).
+    """
+
+    def __init__(self, summary: dict[str, Any], recorder: Recorder, scenario: Any = None) -> None:
+        self.summary = summary
+        self.recorder = recorder
+        self.scenario = scenario
+        self.out_dir: Path | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.summary.get("status") == "ok"
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.recorder.time
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: self.recorder.get(name) for name in self.recorder.channels}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.recorder.get(name)
+
+    def at(self, name: str, t: float) -> np.ndarray:
+        """Recorded value of channel ``name`` at the recorded instant closest to ``t``."""
+        k = int(np.argmin(np.abs(self.time - t)))
+        return self.recorder.get(name)[k]
+
+    def write(self, out_dir: str | Path, plots: bool = True) -> Path:
+        """Write timeseries.csv, summary.json and (optionally) the PNG plots into ``out_dir``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        data = self.recorder.data[: self.recorder.n]
+        np.savetxt(out / "timeseries.csv", data, delimiter=",", header=",".join(self.recorder.header()),
+                   comments="", fmt="%.10g")
+        if plots:
+            from .plots import write_plots
+            try:
+                self.summary["plots"] = [p.name for p in write_plots(self, out)]
+            except Exception as exc:  # a plotting problem must not lose the results
+                self.summary["plots_error"] = f"{type(exc).__name__}: {exc}"
+        (out / "summary.json").write_text(json.dumps(_jsonable(self.summary), indent=2) + "\n")
+        self.out_dir = out
+        return out
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
