@@ -139,15 +139,22 @@ void la_cholesky_solve(int n, const double *L, double *b)
 
 #define LA_SVD_MAX_SWEEPS 80
 
-static double la_dot(int n, const double *a, const double *b)
+static double la_dot(int n, const double *restrict a, const double *restrict b)
 {
+    /* four partial sums: shorter dependency chains (the SVD is latency bound) */
     int i;
-    double s = 0.0;
-    for (i = 0; i < n; ++i) s += a[i] * b[i];
-    return s;
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    for (i = 0; i + 3 < n; i += 4) {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2];
+        s3 += a[i + 3] * b[i + 3];
+    }
+    for (; i < n; ++i) s0 += a[i] * b[i];
+    return (s0 + s1) + (s2 + s3);
 }
 
-static void la_rotate(int n, double *a, double *b, double c, double s)
+static void la_rotate(int n, double *restrict a, double *restrict b, double c, double s)
 {
     int i;
     for (i = 0; i < n; ++i) {
@@ -202,7 +209,7 @@ int la_svd(int m, int n, const double *A, double *U, double *s, double *V)
     const int tall = (m >= n);
     const int r = tall ? n : m, L = tall ? m : n;
     int i, j, k, sweep, converged = 0;
-    const double tol = 4.0 * DBL_EPSILON;
+    const double tol = 4.0 * DBL_EPSILON, tol2 = tol * tol;
 
     if (m <= 0 || n <= 0 || m > LA_MAXDIM || n > LA_MAXDIM) return -1;
 
@@ -217,24 +224,28 @@ int la_svd(int m, int n, const double *A, double *U, double *s, double *V)
     for (i = 0; i < r; ++i) Qt[(long)i * r + i] = 1.0;
 
     for (sweep = 0; sweep < LA_SVD_MAX_SWEEPS && !converged; ++sweep) {
+        double nrm2[LA_MAXDIM]; /* squared row norms, refreshed every sweep, updated per rotation */
         converged = 1;
+        for (i = 0; i < r; ++i) nrm2[i] = la_dot(L, W + (long)i * L, W + (long)i * L);
         for (i = 0; i < r - 1; ++i) {
             double *wi = W + (long)i * L;
             for (j = i + 1; j < r; ++j) {
                 double *wj = W + (long)j * L;
-                const double alpha = la_dot(L, wi, wi);
-                const double beta = la_dot(L, wj, wj);
+                const double alpha = nrm2[i], beta = nrm2[j];
                 const double gamma = la_dot(L, wi, wj);
                 double zeta, t, c, sn;
-                if (gamma == 0.0 || !(fabs(gamma) > tol * sqrt(alpha * beta))) continue;
+                if (gamma == 0.0 || !(gamma * gamma > tol2 * (alpha * beta))) continue;
                 converged = 0;
                 zeta = (beta - alpha) / (2.0 * gamma);
                 t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
                 c = 1.0 / sqrt(1.0 + t * t);
                 sn = c * t;
-                /* rotation that zeroes the (i, j) inner product */
+                /* rotation that zeroes the (i, j) inner product; t solves t^2 + 2 zeta t - 1 = 0,
+                 * so the new squared norms are alpha - t gamma and beta + t gamma */
                 la_rotate(L, wi, wj, c, sn);
                 la_rotate(r, Qt + (long)i * r, Qt + (long)j * r, c, sn);
+                nrm2[i] = alpha - t * gamma;
+                nrm2[j] = beta + t * gamma;
             }
         }
     }
