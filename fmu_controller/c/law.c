@@ -373,10 +373,11 @@ int law_annihilator(int rigid, int nc, const double *r, const double *G, const i
 
 /* ---- SVD and regularised inverse ---------------------------------------------------- */
 
-int law_svd_rows(int m, int n, const double *A, double *U, double *s, double *V, int warm) {
-    /* B = A^T V (n x m), columns orthogonalised by plane rotations applied on the right */
-    double *B = U;
-    if (warm) { /* re-orthonormalise the columns of V (rounding drift over many steps) */
+int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V, int warm) {
+    /* Rows of B = V^T A (m x n, row j = column j of A^T V) are orthogonalised by plane
+     * rotations; V accumulates them.  Rows are contiguous, so the inner loops vectorise. */
+    double *B = Ut;
+    if (warm > 1) { /* re-orthonormalise the columns of V (rounding drift over many steps) */
         for (int j = 0; j < m && warm; j++) {
             for (int pass = 0; pass < 2; pass++)
                 for (int k = 0; k < j; k++) {
@@ -394,35 +395,36 @@ int law_svd_rows(int m, int n, const double *A, double *U, double *s, double *V,
     if (!warm) {
         for (int i = 0; i < m * m; i++) V[i] = 0.0;
         for (int i = 0; i < m; i++) V[i * m + i] = 1.0;
-    }
-    for (int i = 0; i < n; i++)
+        memcpy(B, A, (size_t)m * n * sizeof(double));
+    } else {
         for (int j = 0; j < m; j++) {
-            double acc = 0.0;
-            for (int k = 0; k < m; k++) acc += A[k * n + i] * V[k * m + j];
-            B[i * m + j] = acc;
+            double *bj = B + (size_t)j * n;
+            for (int i = 0; i < n; i++) bj[i] = 0.0;
+            for (int k = 0; k < m; k++) {
+                const double vkj = V[k * m + j], *ak = A + (size_t)k * n;
+                for (int i = 0; i < n; i++) bj[i] += vkj * ak[i];
+            }
         }
-    double nrm[NX];
-    for (int j = 0; j < m; j++) {
-        double acc = 0.0;
-        for (int i = 0; i < n; i++) acc += B[i * m + j] * B[i * m + j];
-        nrm[j] = acc;
     }
+    double nrm[NX];
+    for (int j = 0; j < m; j++) nrm[j] = dotn(n, B + (size_t)j * n, B + (size_t)j * n);
     int sweep;
     for (sweep = 1; sweep <= 40; sweep++) {
-        int rotated = 0;
+        double offmax = 0.0; /* largest |cos| between rows met in this sweep */
         for (int p = 0; p < m - 1; p++)
             for (int q = p + 1; q < m; q++) {
-                double alpha = nrm[p], beta = nrm[q], gamma = 0.0;
-                for (int i = 0; i < n; i++) gamma += B[i * m + p] * B[i * m + q];
-                if (fabs(gamma) <= 1e-15 * sqrt(alpha * beta) || gamma == 0.0) continue;
-                rotated = 1;
+                double *bp = B + (size_t)p * n, *bq = B + (size_t)q * n;
+                double alpha = nrm[p], beta = nrm[q], gamma = dotn(n, bp, bq);
+                double ab = sqrt(alpha * beta);
+                if (!(fabs(gamma) > 1e-12 * ab)) continue; /* already orthogonal enough */
+                if (fabs(gamma) > offmax * ab) offmax = fabs(gamma) / ab;
                 double zeta = (beta - alpha) / (2.0 * gamma);
                 double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
                 double c = 1.0 / sqrt(1.0 + t * t), sn = c * t;
                 for (int i = 0; i < n; i++) {
-                    double bp = B[i * m + p], bq = B[i * m + q];
-                    B[i * m + p] = c * bp - sn * bq;
-                    B[i * m + q] = sn * bp + c * bq;
+                    double x = bp[i], y = bq[i];
+                    bp[i] = c * x - sn * y;
+                    bq[i] = sn * x + c * y;
                 }
                 for (int i = 0; i < m; i++) {
                     double vp = V[i * m + p], vq = V[i * m + q];
@@ -432,20 +434,17 @@ int law_svd_rows(int m, int n, const double *A, double *U, double *s, double *V,
                 nrm[p] = alpha - t * gamma;
                 nrm[q] = beta + t * gamma;
             }
-        if (!rotated) break;
         /* refresh the norms (the update formula drifts) */
-        for (int j = 0; j < m; j++) {
-            double acc = 0.0;
-            for (int i = 0; i < n; i++) acc += B[i * m + j] * B[i * m + j];
-            nrm[j] = acc;
-        }
+        for (int j = 0; j < m; j++) nrm[j] = dotn(n, B + (size_t)j * n, B + (size_t)j * n);
+        /* Jacobi converges quadratically: after a sweep whose largest cosine was below
+         * LAW_SVD_TOL (1e-5), the remaining cosines are ~1e-10 and the next step starts
+         * from this rotation anyway; stop. */
+        if (offmax < LAW_SVD_TOL) break;
     }
     for (int j = 0; j < m; j++) {
-        double acc = 0.0;
-        for (int i = 0; i < n; i++) acc += B[i * m + j] * B[i * m + j];
-        s[j] = sqrt(acc);
+        s[j] = sqrt(nrm[j]);
         double inv = s[j] > 0.0 ? 1.0 / s[j] : 0.0;
-        for (int i = 0; i < n; i++) B[i * m + j] *= inv;
+        for (int i = 0; i < n; i++) B[(size_t)j * n + i] *= inv;
     }
     return sweep;
 }
@@ -458,8 +457,8 @@ double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max
     return s / (s * s + l2);
 }
 
-/* x = A^+ b, y = N z from the SVD in U, s, V (m rows); returns the rank */
-static int pinv_apply(int m, int n, const double *U, const double *s, const double *V,
+/* x = A^+ b, y = N z from the SVD in Ut, s, V (m rows); returns the rank */
+static int pinv_apply(int m, int n, const double *Ut, const double *s, const double *V,
                       const double *b, const double *z, double sigma_min, double lambda_max,
                       double *x, double *y, double *smax_out, double *smin_out) {
     double smax = 0.0, smin = INFINITY;
@@ -468,24 +467,23 @@ static int pinv_apply(int m, int n, const double *U, const double *s, const doub
         if (s[j] < smin) smin = s[j];
     }
     double tol = LAW_RANK_RTOL * smax;
-    double c[NX], d[NX];
     int rank = 0;
+    for (int i = 0; i < n; i++) x[i] = 0.0;
+    if (z)
+        for (int i = 0; i < n; i++) y[i] = z[i];
     for (int j = 0; j < m; j++) {
+        const double *uj = Ut + (size_t)j * n;
         double acc = 0.0;
         for (int k = 0; k < m; k++) acc += V[k * m + j] * b[k];
-        c[j] = acc * law_sigma_inv(s[j], tol, sigma_min, lambda_max);
-        if (s[j] > tol) rank++;
-        d[j] = 0.0;
-    }
-    if (z) /* d = U_r^T z */
-        for (int i = 0; i < n; i++)
-            for (int j = 0; j < m; j++)
-                if (s[j] > tol) d[j] += U[i * m + j] * z[i];
-    for (int i = 0; i < n; i++) {
-        double acc = 0.0, pr = 0.0;
-        for (int j = 0; j < m; j++) { acc += U[i * m + j] * c[j]; pr += U[i * m + j] * d[j]; }
-        x[i] = acc;
-        if (z) y[i] = z[i] - pr;
+        double cj = acc * law_sigma_inv(s[j], tol, sigma_min, lambda_max);
+        for (int i = 0; i < n; i++) x[i] += cj * uj[i];
+        if (s[j] > tol) {
+            rank++;
+            if (z) { /* y = z - U_r U_r^T z, against the original z (orthonormal rows) */
+                double d = dotn(n, uj, z);
+                for (int i = 0; i < n; i++) y[i] -= d * uj[i];
+            }
+        }
     }
     if (smax_out) *smax_out = smax;
     if (smin_out) *smin_out = (m > 0) ? smin : 0.0;
@@ -623,10 +621,11 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
 
     /* SVD of J_hat (warm start from the last step when the row count is unchanged) */
     int warm = (w->svd_rows == rows);
-    w->svd_sweeps = law_svd_rows(rows, NQ, w->Jhat, w->U, w->s, w->V, warm);
+    if (warm && (++w->svd_count & 255) == 0) warm = 2; /* re-orthonormalise V now and then */
+    w->svd_sweeps = law_svd_rows(rows, NQ, w->Jhat, w->Ut, w->s, w->V, warm);
     w->svd_rows = rows;
     double smax, smin;
-    out->jhat_rank = pinv_apply(rows, NQ, w->U, w->s, w->V, w->bhat, w->qdd_ns,
+    out->jhat_rank = pinv_apply(rows, NQ, w->Ut, w->s, w->V, w->bhat, w->qdd_ns,
                                 P->pinv_sigma_min, P->pinv_lambda_max, out->qdd_cmd, out->tau, &smax, &smin);
     for (int i = 0; i < NQ; i++) out->qdd_cmd[i] += out->tau[i]; /* tau held N qdd_ns */
     out->jhat_rows = rows;
@@ -662,8 +661,8 @@ int law_test_annihilator(int task, const int *task_mask, int method, const doubl
 
 int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
                   double sigma_min, double lambda_max, double *x, double *y, double *s) {
-    double U[NQ * NX], V[NX * NX];
-    if (m > NX || n > NQ || m > n) return -1;
-    law_svd_rows(m, n, A, U, s, V, 0);
-    return pinv_apply(m, n, U, s, V, b, z, sigma_min, lambda_max, x, y, NULL, NULL);
+    double Ut[NQ * NX], V[NX * NX];
+    if (m > NX || n > NQ || m < 1) return -1;
+    law_svd_rows(m, n, A, Ut, s, V, 0);
+    return pinv_apply(m, n, Ut, s, V, b, z, sigma_min, lambda_max, x, y, NULL, NULL);
 }

@@ -20,8 +20,8 @@
  *   left null space of G S_perp, by Gram-Schmidt with pivoting (range of G S_perp first,
  *   then the complement, each vector orthogonalised twice).
  * - Regularised pseudoinverse of J_hat, from its thin SVD J_hat = V diag(s) U^T
- *   (computed as a one-sided Jacobi SVD of J_hat^T, warm-started from the previous
- *   step's rotation): a singular value s >= pinv_sigma_min is inverted exactly; below
+ *   (one-sided Jacobi on the rows of J_hat, warm-started from the previous step's
+ *   rotation; sweeps stop once all cosines are below LAW_SVD_TOL, i.e. ~1e-10 after): a singular value s >= pinv_sigma_min is inverted exactly; below
  *   it the inverse is s / (s^2 + lambda^2) with
  *   lambda^2 = pinv_lambda_max^2 (1 - (s / pinv_sigma_min)^2) (Maciejewski-Klein);
  *   s <= 1e-9 s_max counts as zero (rank deficiency) and gets inverse 0.
@@ -43,6 +43,7 @@
 #define LAW_NC ROBOT_NC
 #define LAW_NPAIRS (ROBOT_NPAIRS > 0 ? ROBOT_NPAIRS : 1)
 #define LAW_RANK_RTOL 1e-9
+#define LAW_SVD_TOL 1e-5 /* stop Jacobi after a sweep with all |cos| below this */
 
 /* return codes of law_step */
 enum {
@@ -103,11 +104,12 @@ typedef struct {
     double Jhat[LAW_NX * LAW_NQ];          /* rows x nq                              */
     double bhat[LAW_NX];                   /* G_hat y_dd* + h_hat - Jhat_dot qd       */
     double ydd_cmd[6], qdd_ns[LAW_NQ];
-    double U[LAW_NQ * LAW_NX];             /* nq x rows, right singular vectors       */
+    double Ut[LAW_NX * LAW_NQ];            /* rows x nq: right singular vectors of J_hat, as rows */
     double s[LAW_NX];                      /* singular values (unsorted)              */
     double V[LAW_NX * LAW_NX];             /* rows x rows, left singular vectors      */
     int svd_rows;                          /* rows of the warm start in V (0: none)   */
     int svd_sweeps;                        /* Jacobi sweeps used in the last step     */
+    unsigned svd_count;                    /* warm starts since V was re-orthonormalised */
 } LawWork;
 
 /* ---- building blocks (all pure) ----------------------------------------------------- */
@@ -122,10 +124,11 @@ int law_annihilator(int rigid, int nc, const double *r, const double *G, const i
                     int method, double *E, int *is_explicit);
 /* Numeric annihilator: orthonormal rows spanning the left null space of A (m x k). */
 int law_left_null(int m, int k, const double *A, double *E);
-/* One-sided Jacobi SVD of A^T where A is m x n (m <= n, the J_hat layout):
- * A = V diag(s) U^T with U n x m (orthonormal columns), V m x m.  If warm != 0, V holds
- * the previous rotation on entry and is used as the starting point.  Returns sweeps. */
-int law_svd_rows(int m, int n, const double *A, double *U, double *s, double *V, int warm);
+/* One-sided Jacobi SVD of A (m x n, the J_hat layout), rotating its rows:
+ * A = V diag(s) Ut with Ut m x n (orthonormal rows for s > 0), V m x m orthogonal,
+ * s unsorted.  If warm != 0, V holds the previous rotation on entry and is the starting
+ * point (warm = 2: re-orthonormalise V first; law_step does so every 256 steps).  Returns the number of sweeps. */
+int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V, int warm);
 /* Regularised inverse of one singular value (see the header comment). */
 double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max);
 

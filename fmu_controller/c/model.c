@@ -296,7 +296,7 @@ int model_debug_array(const Model *m, const char *name, double *out, int cap) {
     if (!strcmp(name, "bhat")) return put(w->bhat, rows, out, cap);
     if (!strcmp(name, "ydd_cmd")) return put(w->ydd_cmd, 6, out, cap);
     if (!strcmp(name, "qdd_ns")) return put(w->qdd_ns, ROBOT_NQ, out, cap);
-    if (!strcmp(name, "U")) return put(w->U, rows * ROBOT_NQ, out, cap);
+    if (!strcmp(name, "Ut")) return put(w->Ut, rows * ROBOT_NQ, out, cap);
     if (!strcmp(name, "s")) return put(w->s, rows, out, cap);
     if (!strcmp(name, "R_O")) return put(w->R_O, 9, out, cap);
     if (!strcmp(name, "p_O")) return put(w->p_O, 3, out, cap);
