@@ -77,16 +77,22 @@ class CoSimulation:
         Callable ``(robot, grasp, **options) -> plant``; default ``plant_exudyn.build_plant``.
     progress
         Show a progress bar on stderr.
+    fmu_factory
+        Callable ``(path, fmi_version) -> ControllerFMU``-like object (tests); default
+        :class:`~cosim.fmu_io.ControllerFMU`.
     """
 
     def __init__(self, scenario: Scenario, fmu: str | Path | None = None, plant_factory: Any = None,
-                 progress: bool = False) -> None:
+                 progress: bool = False, fmu_factory: Any = None) -> None:
         from fmu_controller.robot import load_robot
 
         self.scenario = scenario
         self.robot = load_robot(scenario.robot)
         self.table = ConnectionTable(self.robot)
-        self.fmu_file = Path(fmu) if fmu is not None else default_fmu_path(scenario.robot, scenario.fmi_version)
+        self.fmu_factory = fmu_factory or ControllerFMU
+        if fmu is None and fmu_factory is None:
+            fmu = default_fmu_path(scenario.robot, scenario.fmi_version)
+        self.fmu_file = Path(fmu) if fmu is not None else Path("<test double>")
         if plant_factory is None:
             from plant_exudyn import build_plant as plant_factory  # noqa: N813
         self.plant_factory = plant_factory
@@ -162,7 +168,7 @@ class CoSimulation:
 
         # the plant evaluates the disturbance at its own internal steps (exact profile times)
         plant = self._build_plant(None if dist is None else (lambda tt: dist.evaluate(tt).copy()))
-        fmu = ControllerFMU(self.fmu_file, sc.fmi_version)
+        fmu = self.fmu_factory(self.fmu_file, sc.fmi_version)
         u = np.zeros(tb.n_in)
         y = np.zeros(tb.n_out)
         tau_applied = np.zeros(robot.nq)
@@ -358,7 +364,8 @@ class CoSimulation:
 
 def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], out_dir: str | Path | None = None, *,
                  fmu: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
-                 progress: bool = False, plots: bool = True, plant_factory: Any = None, **kwargs: Any) -> Result:
+                 progress: bool = False, plots: bool = True, plant_factory: Any = None, fmu_factory: Any = None,
+                 **kwargs: Any) -> Result:
     """Run a scenario and (optionally) write its results.
 
     Parameters
@@ -373,8 +380,8 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
         Dotted-key overrides, e.g. ``{"controller.kP": 0.3}`` (the CLI's ``--set``).
     progress, plots
         Progress bar on stderr; write PNG plots with the results.
-    plant_factory
-        Replace ``plant_exudyn.build_plant`` (tests).
+    plant_factory, fmu_factory
+        Replace ``plant_exudyn.build_plant`` and :class:`~cosim.fmu_io.ControllerFMU` (tests).
     **kwargs
         Shortcuts ``t_end``, ``macro_step``, ``fmi_version``, ``order``, ``record_interval``,
         ``qd_max``, ``object_drift_max`` (-> ``simulation.<key>``); any other ``a__b=v`` means
@@ -392,7 +399,7 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
             continue
         ov[f"simulation.{key}" if key in SIM_SHORTCUTS else key.replace("__", ".")] = v
     scenario = load_scenario(scenario_or_path, ov)
-    sim = CoSimulation(scenario, fmu=fmu, plant_factory=plant_factory, progress=progress)
+    sim = CoSimulation(scenario, fmu=fmu, plant_factory=plant_factory, progress=progress, fmu_factory=fmu_factory)
     result = sim.run()
     if out_dir is not None:
         result.write(out_dir, plots=plots)

@@ -55,12 +55,15 @@ class Profile:
     rows: np.ndarray  #: (k, m); NaN entries mean "base value"
     step_at: float | None = None  #: for "step": the switching time (rows[0] before, rows[1] after)
 
+    def __post_init__(self) -> None:
+        self.spec = self.rows.copy()  # keeps the NaN placeholders, so bind() can be repeated
+        self.bind(np.zeros(int(self.index.max()) + 1))
+
     def bind(self, base: np.ndarray) -> None:
         """Replace the "base value" placeholders with the signal's base (start) value."""
         b = base[self.index]
-        mask = np.isnan(self.rows)
-        if mask.any():
-            self.rows = np.where(mask, np.broadcast_to(b, self.rows.shape), self.rows)
+        mask = np.isnan(self.spec)
+        self.rows = np.where(mask, np.broadcast_to(b, self.spec.shape), self.spec)
 
     def evaluate_into(self, t: float, out: np.ndarray) -> None:
         """Write the profile's value at time ``t`` into ``out[index]``."""
