@@ -1,9 +1,14 @@
 """Compile the controller's C sources for one robot.
 
 :func:`generate_sources` writes the generated C files for a robot next to copies of the
-hand-written sources in ``c/``; :func:`compile_library` compiles them into a shared
-library (used by the FMU packaging and, without the FMI wrappers, by the tests, which
-call the C functions through ctypes).
+hand-written sources in ``c/``; :func:`compile_sources` compiles a set of them into a shared
+library and :func:`compile_library` does both (used by the FMU packaging and, without the
+FMI wrappers, by the tests, which call the C functions through ctypes).
+
+Development aid: if the environment variable ``FMU_CONTROLLER_C_OVERLAY`` names a
+directory, its ``*.c``/``*.h`` files replace those of ``c/`` with the same name (e.g. to
+build the FMI wrappers against a stub of a core file that does not exist yet).  Never set
+it for a release build.
 """
 from __future__ import annotations
 
@@ -17,13 +22,16 @@ from typing import Sequence
 from .codegen import write_model_vars, write_robot_data
 from .robot import RobotModel, load_robot
 
-__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "generate_sources", "compile_library", "fmi_include_dir", "BuildError"]
+__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
+           "fmi_include_dir", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                            "-fvisibility=hidden")
 #: Hand-written sources of the controller core (no FMI dependency).
 CORE_SOURCES: tuple[str, ...] = ("linalg.c", "rbd.c", "law.c", "model.c")
+#: Environment variable naming a development overlay directory of C files (see module doc).
+OVERLAY_ENV = "FMU_CONTROLLER_C_OVERLAY"
 
 
 class BuildError(RuntimeError):
@@ -43,18 +51,40 @@ def fmi_include_dir(version: int) -> Path:
     return d
 
 
-def generate_sources(robot: RobotModel | str, src_dir: Path) -> list[Path]:
-    """Copy ``c/*.c|*.h`` into ``src_dir`` and generate robot_data.* and model_vars.* there."""
+def _c_files() -> dict[str, Path]:
+    files = {f.name: f for f in sorted(C_DIR.iterdir()) if f.suffix in (".c", ".h")}
+    overlay = os.environ.get(OVERLAY_ENV)
+    if overlay:
+        odir = Path(overlay)
+        if not odir.is_dir():
+            raise BuildError(f"{OVERLAY_ENV}={overlay} is not a directory")
+        files.update({f.name: f for f in sorted(odir.iterdir()) if f.suffix in (".c", ".h")})
+    return files
+
+
+def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | None = None) -> list[Path]:
+    """Copy ``c/*.c|*.h`` into ``src_dir`` and generate robot_data.* and model_vars.* there.
+
+    With ``fmi_version`` 2 or 3 also generate ``fmu_info.h`` (model identifier and the
+    GUID / instantiation token of the matching ``modelDescription.xml``), which the FMI
+    wrapper includes.
+    """
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
     src_dir = Path(src_dir)
     src_dir.mkdir(parents=True, exist_ok=True)
     files = []
-    for f in sorted(C_DIR.iterdir()):
-        if f.suffix in (".c", ".h"):
-            shutil.copy2(f, src_dir / f.name)
-            files.append(src_dir / f.name)
+    for name, f in _c_files().items():
+        shutil.copy2(f, src_dir / name)
+        files.append(src_dir / name)
     files += write_robot_data(model, src_dir)
     files += write_model_vars(model, src_dir)
+    if fmi_version is not None:
+        from .model_description import fmu_info_header, model_description  # noqa: PLC0415
+
+        _, token = model_description(model, fmi_version)
+        info = src_dir / "fmu_info.h"
+        info.write_text(fmu_info_header(model, fmi_version, token))
+        files.append(info)
     return files
 
 
@@ -65,34 +95,48 @@ def _compiler() -> str:
     return cc
 
 
+def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_version: int | None = None,
+                    extra_flags: Sequence[str] = ()) -> Path:
+    """Compile the C files ``names`` of ``src_dir`` into the shared library ``out_path``.
+
+    ``fmi_version`` None: default symbol visibility (ctypes tests); 2 or 3: hidden
+    visibility except the FMI functions, FMI headers from fmpy on the include path.
+    """
+    src_dir, out_path = Path(src_dir), Path(out_path)
+    flags = list(CFLAGS)
+    if fmi_version is None:
+        flags.remove("-fvisibility=hidden")
+    else:
+        flags += ["-I", str(fmi_include_dir(fmi_version))]
+    missing = [n for n in names if not (src_dir / n).exists()]
+    if missing:
+        raise BuildError(f"missing C sources {missing} in {C_DIR}")
+    srcs = [str(src_dir / n) for n in names]
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [_compiler(), *flags, *extra_flags, "-shared", "-I", str(src_dir), "-o", str(out_path), *srcs, "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise BuildError(f"C compilation failed ({' '.join(cmd)}):\n{res.stdout}{res.stderr}")
+    return out_path
+
+
 def compile_library(robot: RobotModel | str, out_path: Path, fmi_version: int | None = None,
                     sources: Sequence[str] | None = None, extra_flags: Sequence[str] = ()) -> Path:
     """Build a shared library for ``robot``.
 
     ``fmi_version`` None compiles only the core (``CORE_SOURCES`` plus generated files) with
     default symbol visibility, for ctypes tests; 2 or 3 adds the FMI wrapper ``fmi2.c`` /
-    ``fmi3.c`` and the FMI headers from fmpy.
+    ``fmi3.c`` and the FMI headers from fmpy.  The sources are generated into
+    ``<out_path stem>_src`` next to ``out_path``.
     """
     out_path = Path(out_path)
     src_dir = out_path.parent / (out_path.stem + "_src")
-    generate_sources(robot, src_dir)
+    generate_sources(robot, src_dir, fmi_version)
     names = list(sources) if sources is not None else list(CORE_SOURCES)
     names += ["robot_data.c", "model_vars.c"]
-    flags = list(CFLAGS)
-    if fmi_version is None:
-        flags.remove("-fvisibility=hidden")
-    else:
+    if fmi_version is not None:
         names.append(f"fmi{fmi_version}.c")
-        flags += ["-I", str(fmi_include_dir(fmi_version))]
-    missing = [n for n in names if not (src_dir / n).exists()]
-    if missing:
-        raise BuildError(f"missing C sources {missing} in {C_DIR}")
-    srcs = [str(src_dir / n) for n in names]
-    cmd = [_compiler(), *flags, *extra_flags, "-shared", "-I", str(src_dir), "-o", str(out_path), *srcs, "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        raise BuildError(f"C compilation failed ({' '.join(cmd)}):\n{res.stdout}{res.stderr}")
-    return out_path
+    return compile_sources(src_dir, names, out_path, fmi_version, extra_flags)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,346 @@
+"""FMI 2.0 and FMI 3.0 ``modelDescription.xml`` (and FMI 3 ``buildDescription.xml``).
+
+Everything is generated from :data:`fmu_controller.variables.VARIABLES`, the single
+declaration of the FMU's variables, with the value references of
+:func:`fmu_controller.codegen.value_references`:
+
+* FMI 2: one ``ScalarVariable`` per element, structured names ``q[1]``, ``Mo[1,1]``
+  (row-major), value references consecutive from the variable's first one.
+* FMI 3: one variable per declared array with ``<Dimension start="n"/>`` per axis, its
+  value reference being the first element's; ``time`` is the independent variable with
+  value reference 0.
+
+The GUID (FMI 2) / instantiation token (FMI 3) is derived from a SHA-256 hash of the
+generated description (with an empty token), so any change of variables, robot or
+capabilities changes it, and the binary (which has the token compiled in through the
+generated ``fmu_info.h``) refuses a mismatching description.
+
+Capabilities declared (and implemented by ``c/fmi2.c`` / ``c/fmi3.c``): variable
+communication step size, get/set and serialize FMU state; no directional derivatives,
+no event mode, no early return.  Log categories: ``logStatusError`` (always emitted),
+``logStatusWarning``, ``logEvents``, ``logAll`` (emitted when debug logging is on).
+"""
+from __future__ import annotations
+
+import hashlib
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from .codegen import value_references
+from .robot import RobotModel, load_robot
+from .variables import VARIABLES, Var, resolve_shape, start_values
+
+__all__ = [
+    "LOG_CATEGORIES",
+    "UNITS",
+    "DEFAULT_STEP_SIZE",
+    "model_identifier",
+    "source_files",
+    "scalar_names",
+    "model_description",
+    "build_description",
+    "fmu_info_header",
+]
+
+#: Log categories (name -> description), in the order of ``LogCategories``.
+LOG_CATEGORIES: dict[str, str] = {
+    "logStatusError": "Errors: rejected calls, invalid parameters or inputs, numerical failures (always logged)",
+    "logStatusWarning": "Warnings: e.g. regularised pseudoinverse near a singular J_hat, torque saturation",
+    "logEvents": "Mode changes: instantiation, initialization, termination, reset",
+    "logAll": "Everything, including every doStep call and FMU state changes",
+}
+
+#: SI base-unit exponents of every unit string used in ``variables.py``.
+UNITS: dict[str, dict[str, int]] = {
+    "rad": {"rad": 1},
+    "rad/s": {"s": -1, "rad": 1},
+    "rad/s2": {"s": -2, "rad": 1},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "N.m/rad": {"kg": 1, "m": 2, "s": -2, "rad": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "m/(s2.N)": {"kg": -1},
+    "m/(s3.N)": {"kg": -1, "s": -1},
+}
+
+#: Default communication step size [s] written into ``DefaultExperiment``.
+DEFAULT_STEP_SIZE = 0.0005
+
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+
+
+def _robot(robot: RobotModel | str | Path) -> RobotModel:
+    return robot if isinstance(robot, RobotModel) else load_robot(robot)
+
+
+def model_identifier(robot: RobotModel | str | Path, fmi_version: int) -> str:
+    """``<robot>_fmi2`` or ``<robot>_fmi3`` (robot name made a valid C identifier)."""
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    name = re.sub(r"[^A-Za-z0-9_]", "_", _robot(robot).name)
+    if not name or name[0].isdigit():
+        name = "r" + name
+    return f"{name}_fmi{fmi_version}"
+
+
+def source_files(fmi_version: int) -> list[str]:
+    """C files in the FMU's ``sources/`` that are compiled to rebuild the binary."""
+    from .build import CORE_SOURCES  # noqa: PLC0415  (build imports this module lazily)
+
+    return [*CORE_SOURCES, "robot_data.c", "model_vars.c", f"fmi{fmi_version}.c"]
+
+
+def _size(var: Var, robot: RobotModel) -> int:
+    return int(np.prod(resolve_shape(var, robot))) if var.shape else 1
+
+
+def scalar_names(var: Var, robot: RobotModel) -> list[str]:
+    """FMI 2 structured names of the elements of ``var``, row-major (``Mo[1,1]``, ``Mo[1,2]``, ...)."""
+    shape = resolve_shape(var, robot)
+    if not shape:
+        return [var.name]
+    return [f"{var.name}[{','.join(str(i + 1) for i in idx)}]" for idx in np.ndindex(*shape)]
+
+
+def _fmt(var: Var, value) -> str:
+    if var.type == "Boolean":
+        return "true" if bool(value) else "false"
+    if var.type == "Integer":
+        return str(int(value))
+    return repr(float(value))
+
+
+def _check_unit(var: Var) -> None:
+    if var.unit and var.unit not in UNITS:
+        raise ValueError(f"variable {var.name!r} has unit {var.unit!r}, which is not in "
+                         f"fmu_controller.model_description.UNITS: add its SI base-unit exponents there")
+
+
+def _unit_definitions(parent: ET.Element, fmi_version: int) -> None:
+    used = {v.unit for v in VARIABLES if v.unit and v.type == "Real"}
+    if fmi_version == 3:
+        used.add("s")  # the independent variable time
+    used = sorted(used)
+    if not used:
+        return
+    ud = ET.SubElement(parent, "UnitDefinitions")
+    for u in used:
+        el = ET.SubElement(ud, "Unit", name=u)
+        ET.SubElement(el, "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
+
+
+def _log_categories(parent: ET.Element) -> None:
+    lc = ET.SubElement(parent, "LogCategories")
+    for name, desc in LOG_CATEGORIES.items():
+        ET.SubElement(lc, "Category", name=name, description=desc)
+
+
+def _initial(var: Var) -> str | None:
+    if var.causality == "output":
+        return "calculated"
+    if var.causality == "parameter":
+        return "exact"
+    return None
+
+
+def _to_text(root: ET.Element) -> str:
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _token(text_without_token: str) -> str:
+    h = hashlib.sha256(text_without_token.encode()).hexdigest()
+    return "{%s-%s-%s-%s-%s}" % (h[:8], h[8:12], h[12:16], h[16:20], h[20:32])
+
+
+def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
+    ident = model_identifier(robot, 2)
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0",
+        "modelName": ident,
+        "guid": guid,
+        "description": f"Multi-priority object impedance controller for {robot.name} "
+                       f"({robot.nq} joints, {robot.n_contacts} {robot.contact_kind} contacts)",
+        "generationTool": "fmu_controller",
+        "variableNamingConvention": "structured",
+        "numberOfEventIndicators": "0",
+    })
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": ident,
+        "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0",
+        "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "false",
+        "canGetAndSetFMUstate": "true",
+        "canSerializeFMUstate": "true",
+        "providesDirectionalDerivative": "false",
+    })
+    sf = ET.SubElement(cs, "SourceFiles")
+    for f in source_files(2):
+        ET.SubElement(sf, "File", name=f)
+    _unit_definitions(root, 2)
+    _log_categories(root)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(DEFAULT_STEP_SIZE))
+    mv = ET.SubElement(root, "ModelVariables")
+    vrs = value_references(robot)
+    outputs: list[int] = []
+    index = 0
+    for var in VARIABLES:
+        _check_unit(var)
+        names = scalar_names(var, robot)
+        starts = start_values(var, robot)
+        for k, name in enumerate(names):
+            index += 1
+            attrs = {"name": name, "valueReference": str(vrs[var.name] + k)}
+            if var.description:
+                attrs["description"] = var.description
+            attrs["causality"] = var.causality
+            attrs["variability"] = var.variability
+            init = _initial(var)
+            if init:
+                attrs["initial"] = init
+            sv = ET.SubElement(mv, "ScalarVariable", attrs)
+            tattrs: dict[str, str] = {}
+            if var.causality != "output":
+                tattrs["start"] = _fmt(var, starts[k])
+            if var.unit and var.type == "Real":
+                tattrs["unit"] = var.unit
+            if var.type != "Boolean":
+                if var.min is not None:
+                    tattrs["min"] = _fmt(var, var.min)
+                if var.max is not None:
+                    tattrs["max"] = _fmt(var, var.max)
+            ET.SubElement(sv, var.type, tattrs)
+            if var.causality == "output":
+                outputs.append(index)
+    ms = ET.SubElement(root, "ModelStructure")
+    out = ET.SubElement(ms, "Outputs")
+    for i in outputs:
+        ET.SubElement(out, "Unknown", index=str(i))
+    iu = ET.SubElement(ms, "InitialUnknowns")
+    for i in outputs:
+        ET.SubElement(iu, "Unknown", index=str(i))
+    return root
+
+
+def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
+    ident = model_identifier(robot, 3)
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0",
+        "modelName": ident,
+        "instantiationToken": token,
+        "description": f"Multi-priority object impedance controller for {robot.name} "
+                       f"({robot.nq} joints, {robot.n_contacts} {robot.contact_kind} contacts)",
+        "generationTool": "fmu_controller",
+        "variableNamingConvention": "structured",
+    })
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": ident,
+        "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true",
+        "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false",
+        "canHandleVariableCommunicationStepSize": "true",
+        "maxOutputDerivativeOrder": "0",
+        "providesIntermediateUpdate": "false",
+        "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false",
+        "hasEventMode": "false",
+    })
+    _unit_definitions(root, 3)
+    _log_categories(root)
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(DEFAULT_STEP_SIZE))
+    mv = ET.SubElement(root, "ModelVariables")
+    ET.SubElement(mv, "Float64", name="time", valueReference="0", causality="independent",
+                  variability="continuous", description="simulation time", unit="s")
+    vrs = value_references(robot)
+    outputs: list[int] = []
+    for var in VARIABLES:
+        _check_unit(var)
+        attrs = {"name": var.name, "valueReference": str(vrs[var.name])}
+        if var.description:
+            attrs["description"] = var.description
+        attrs["causality"] = var.causality
+        attrs["variability"] = var.variability
+        init = _initial(var)
+        if init:
+            attrs["initial"] = init
+        if var.unit and var.type == "Real":
+            attrs["unit"] = var.unit
+        if var.type != "Boolean":
+            if var.min is not None:
+                attrs["min"] = _fmt(var, var.min)
+            if var.max is not None:
+                attrs["max"] = _fmt(var, var.max)
+        if var.causality != "output":
+            attrs["start"] = " ".join(_fmt(var, s) for s in start_values(var, robot))
+        el = ET.SubElement(mv, _FMI3_TYPES[var.type], attrs)
+        for d in resolve_shape(var, robot):
+            ET.SubElement(el, "Dimension", start=str(d))
+        if var.causality == "output":
+            outputs.append(vrs[var.name])
+    ms = ET.SubElement(root, "ModelStructure")
+    for vr in outputs:
+        ET.SubElement(ms, "Output", valueReference=str(vr))
+    for vr in outputs:
+        ET.SubElement(ms, "InitialUnknown", valueReference=str(vr))
+    return root
+
+
+def model_description(robot: RobotModel | str | Path, fmi_version: int) -> tuple[str, str]:
+    """``modelDescription.xml`` text and its GUID / instantiation token.
+
+    Parameters
+    ----------
+    robot
+        A :class:`~fmu_controller.robot.RobotModel`, a shipped robot name or a URDF path.
+    fmi_version
+        2 or 3.
+
+    Returns
+    -------
+    (xml, token)
+        The document and the token it carries (also compiled into the binary).
+    """
+    model = _robot(robot)
+    build = _fmi2_root if fmi_version == 2 else _fmi3_root
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    token = _token(_to_text(build(model, "")))
+    return _to_text(build(model, token)), token
+
+
+def build_description(robot: RobotModel | str | Path) -> str:
+    """FMI 3 ``sources/buildDescription.xml``: the C99 sources and libm."""
+    ident = model_identifier(robot, 3)
+    root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
+    bc = ET.SubElement(root, "BuildConfiguration", modelIdentifier=ident,
+                       description="C99, only libc and libm; FMI 3 headers from the FMI standard")
+    sfs = ET.SubElement(bc, "SourceFileSet", language="C99")
+    for f in source_files(3):
+        ET.SubElement(sfs, "SourceFile", name=f)
+    ET.SubElement(sfs, "IncludeDirectory", name=".")
+    ET.SubElement(bc, "Library", name="m", external="true", description="C math library (-lm)")
+    return _to_text(root)
+
+
+def fmu_info_header(robot: RobotModel | str | Path, fmi_version: int, token: str) -> str:
+    """Text of the generated ``fmu_info.h`` (model identifier and token for the wrapper)."""
+    return (
+        "/* Generated by fmu_controller/model_description.py. Do not edit. */\n"
+        "#ifndef FMU_INFO_H\n#define FMU_INFO_H\n"
+        f'#define MODEL_IDENTIFIER "{model_identifier(robot, fmi_version)}"\n'
+        f'#define MODEL_GUID "{token}"\n'
+        "#endif\n"
+    )

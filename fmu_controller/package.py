@@ -1,0 +1,197 @@
+"""Assemble the controller FMUs (FMI 2.0 and FMI 3.0 co-simulation) and find them again.
+
+An FMU built by :func:`build_fmu` is a zip archive holding
+
+* ``modelDescription.xml`` (:mod:`fmu_controller.model_description`),
+* ``binaries/<platform>/<modelIdentifier>.so`` compiled from exactly the files in
+  ``sources/`` (``-std=c99 -Wall -Wextra -Wpedantic -Werror``, hidden visibility except the
+  FMI functions, only libc and libm),
+* ``sources/``: every C file and header needed to rebuild the binary, including the
+  generated ``robot_data.*``, ``model_vars.*`` and ``fmu_info.h`` (FMI 2 lists the ``.c``
+  files in ``SourceFiles``; FMI 3 ships ``sources/buildDescription.xml``),
+* ``resources/build_info.txt``: the hash of the sources and description the FMU was built
+  from, used by :func:`fmu_path` to tell whether a prebuilt FMU is current.
+
+The FMI headers are not shipped: a rebuild needs them from the FMI standard (e.g. fmpy's
+``c-code`` folder).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from .build import BuildError, compile_sources, generate_sources
+from .model_description import build_description, model_description, model_identifier, source_files
+from .robot import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
+
+__all__ = ["FMUS_DIR", "CACHE_ENV", "platform_folder", "build_fmu", "build_fmus", "fmu_path", "available_robots"]
+
+#: Prebuilt FMUs installed with the package (``pip install`` builds them here).
+FMUS_DIR = Path(__file__).resolve().parent / "fmus"
+#: Environment variable overriding the cache directory of FMUs built on demand.
+CACHE_ENV = "FMU_CONTROLLER_CACHE"
+
+_ZIP_DATE = (2020, 1, 1, 0, 0, 0)  # fixed timestamps: identical inputs give identical archives
+
+
+def platform_folder(fmi_version: int) -> tuple[str, str]:
+    """``(binaries subfolder, shared library suffix)`` of this platform for FMI 2 or 3."""
+    machine = platform.machine().lower()
+    arch = {"amd64": "x86_64", "x86_64": "x86_64", "arm64": "aarch64", "aarch64": "aarch64",
+            "i386": "x86", "i686": "x86"}.get(machine, machine)
+    system = {"linux": "linux", "darwin": "darwin", "win32": "windows"}.get(sys.platform, sys.platform)
+    ext = {"linux": ".so", "darwin": ".dylib", "windows": ".dll"}.get(system, ".so")
+    if fmi_version == 2:
+        bits = "32" if arch == "x86" else "64"
+        return {"windows": "win", "darwin": "darwin", "linux": "linux"}.get(system, system) + bits, ext
+    if fmi_version == 3:
+        return f"{arch}-{system}", ext
+    raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+
+
+def available_robots() -> list[str]:
+    """Shipped robots whose URDF exists in this installation."""
+    return [r for r in SHIPPED_ROBOTS if robot_urdf_path(r).is_file()]
+
+
+def _resolve(robot: RobotModel | str | Path) -> RobotModel:
+    if isinstance(robot, RobotModel):
+        return robot
+    try:
+        return load_robot(robot)
+    except FileNotFoundError as exc:
+        raise ValueError(f"robot {str(robot)!r} not found: give a shipped robot name "
+                         f"({', '.join(available_robots())}) or the path of a URDF file") from exc
+
+
+def _stage(model: RobotModel, fmi_version: int, src: Path) -> tuple[str, list[str]]:
+    """Generate ``sources/`` into ``src``; return the description and the file names to ship."""
+    generate_sources(model, src, fmi_version)
+    xml, _ = model_description(model, fmi_version)
+    c_files = source_files(fmi_version)
+    headers = sorted(p.name for p in src.glob("*.h"))
+    names = [*c_files, *headers]
+    if fmi_version == 3:
+        (src / "buildDescription.xml").write_text(build_description(model))
+        names.append("buildDescription.xml")
+    return xml, names
+
+
+def _build_hash(xml: str, src: Path, names: Sequence[str]) -> str:
+    h = hashlib.sha256(xml.encode())
+    for n in sorted(names):
+        h.update(n.encode() + b"\0" + (src / n).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, executable: bool = False) -> None:
+    info = zipfile.ZipInfo(arcname, date_time=_ZIP_DATE)
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = (0o755 if executable else 0o644) << 16
+    zf.writestr(info, data)
+
+
+def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | str) -> Path:
+    """Build ``<out_dir>/<robot>_fmi<version>.fmu`` and return its path.
+
+    Parameters
+    ----------
+    robot
+        Shipped robot name, URDF path or :class:`~fmu_controller.robot.RobotModel`.
+    fmi_version
+        2 or 3.
+    out_dir
+        Output directory (created if needed); an existing FMU of that name is replaced.
+
+    Raises
+    ------
+    ValueError
+        Unknown robot or FMI version.
+    fmu_controller.build.BuildError
+        No C compiler, or the sources do not compile.
+    """
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    model = _resolve(robot)
+    ident = model_identifier(model, fmi_version)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    folder, ext = platform_folder(fmi_version)
+    with tempfile.TemporaryDirectory(prefix=f"{ident}_") as tmp:
+        src = Path(tmp) / "sources"
+        xml, names = _stage(model, fmi_version, src)
+        lib = compile_sources(src, source_files(fmi_version), Path(tmp) / f"{ident}{ext}", fmi_version)
+        tmp_fmu = Path(tmp) / f"{ident}.fmu"
+        with zipfile.ZipFile(tmp_fmu, "w") as zf:
+            _add(zf, "modelDescription.xml", xml.encode())
+            _add(zf, f"binaries/{folder}/{ident}{ext}", lib.read_bytes(), executable=True)
+            for n in names:
+                _add(zf, f"sources/{n}", (src / n).read_bytes())
+            _add(zf, "resources/build_info.txt", (_build_hash(xml, src, names) + "\n").encode())
+        target = out_dir / f"{ident}.fmu"
+        shutil.move(str(tmp_fmu), str(target.with_suffix(".fmu.part")))
+        os.replace(target.with_suffix(".fmu.part"), target)
+    return target
+
+
+def build_fmus(out_dir: Path | str, robots: Iterable[RobotModel | str | Path] | None = None,
+               fmi_versions: Sequence[int] = (2, 3)) -> list[Path]:
+    """Build the FMUs of ``robots`` (default: every shipped robot) for each FMI version."""
+    robots = list(robots) if robots is not None else available_robots()
+    return [build_fmu(r, v, out_dir) for r in robots for v in fmi_versions]
+
+
+def _current_hash(model: RobotModel, fmi_version: int) -> str:
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "sources"
+        xml, names = _stage(model, fmi_version, src)
+        return _build_hash(xml, src, names)
+
+
+def _stored_hash(fmu: Path) -> str | None:
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            return zf.read("resources/build_info.txt").decode().strip()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+
+
+def _cache_dir() -> Path:
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "fmu_controller"
+
+
+def fmu_path(robot: RobotModel | str | Path, fmi_version: int) -> Path:
+    """Path of the controller FMU for ``robot`` and FMI ``fmi_version`` (2 or 3).
+
+    Returns the prebuilt FMU installed with the package (``fmu_controller/fmus/``) if it
+    was built from the current sources; otherwise builds it once into the cache directory
+    (``$FMU_CONTROLLER_CACHE``, default ``~/.cache/fmu_controller/<hash>/``) and returns
+    that.  ``robot`` may also be a URDF path (always built into the cache).
+    """
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    model = _resolve(robot)
+    ident = model_identifier(model, fmi_version)
+    current = _current_hash(model, fmi_version)
+    shipped = FMUS_DIR / f"{ident}.fmu"
+    if shipped.is_file() and _stored_hash(shipped) == current:
+        return shipped
+    cached = _cache_dir() / current[:16] / f"{ident}.fmu"
+    if cached.is_file() and _stored_hash(cached) == current:
+        return cached
+    try:
+        return build_fmu(model, fmi_version, cached.parent)
+    except OSError as exc:
+        raise BuildError(f"cannot write the FMU cache {cached.parent}: {exc}; set {CACHE_ENV} to a writable "
+                         f"directory") from exc
