@@ -8,7 +8,7 @@
     measure`` contract as the Exudyn plant.
 :class:`ToyController`
     A sampled PD joint controller with an internal-force servo (P + I) on the squeeze
-    ``f_int = (f_1 - f_2) / 2``, with the :class:`cosim.linearize.SampledController`
+    ``f_int = f_1 - f_2``, with the :class:`cosim.linearize.SampledController`
     interface and the FMU's timing (outputs from the inputs set before ``do_step``; the
     integral advanced by ``h`` afterwards).
 :func:`toy_cosim`
@@ -135,9 +135,9 @@ class ToyGraspPlant:
 class ToyController:
     """Sampled PD joint control plus a P+I squeeze servo, with the FMU's timing.
 
-    ``tau_i = Kp (q_ref_i - q_i) - Kd qd_i + f_i + s_i (kP e + kI z)``, ``s = (-1, +1)``
+    ``tau_i = Kp (q_ref_i - q_i) - Kd qd_i + f_i + s_i (kP e + kI z)``, ``s = (+1, -1)``
     (more squeeze moves the hands toward each other), ``e = f_int_ref - f_int``,
-    ``f_int = (f_1 - f_2) / 2``; after computing ``tau``, ``z += h e``.
+    ``f_int = (f_1 - f_2) . u_12 = f_1 - f_2``; after computing ``tau``, ``z += h e``.
     """
 
     def __init__(self, Kp=400.0, Kd=40.0, kP=2.0, kI=20.0) -> None:
@@ -160,9 +160,9 @@ class ToyController:
 
     def do_step(self, t, h):
         u = self._u
-        f_int = 0.5 * (u["f"][0] - u["f"][1])
+        f_int = u["f"][0] - u["f"][1]
         e = u["f_int_ref"][0] - f_int
-        s = np.array([-1.0, 1.0])
+        s = np.array([1.0, -1.0])
         self._tau = self.Kp * (u["q_ref"] - u["q"]) - self.Kd * u["qd"] + u["f"] + s * (self.kP * e + self.kI * self._z)
         self._fint = np.array([f_int])
         self._z += h * e

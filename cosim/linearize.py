@@ -107,15 +107,22 @@ def default_connections() -> tuple[dict[str, str], dict[str, str]]:
 # --------------------------------------------------------------------------------------
 # plant state as a vector
 # --------------------------------------------------------------------------------------
-_TIME_KEYS = ("time", "t")
+#: dict entries that are not part of the dynamic state (time, held inputs, sizes).
+_SKIP_KEYS = ("time", "t", "tau", "nq")
+#: Indices of an Exudyn ``GetSystemState()`` list that are states of the ODE: ODE2
+#: coordinates, their velocities, ODE1 coordinates (accelerations, algebraic and data
+#: coordinates are carried through unchanged).
+_EXUDYN_SYSTEM_STATE = (0, 1, 2)
 
 
 class StateCodec:
     """Flatten a plant state (as returned by ``get_state``) to a float vector and back.
 
     Supported layouts: a 1-D array; a dict (or an object with ``__dict__``) of floats
-    and arrays, in key order, ``time``/``t`` entries kept but not part of the vector;
-    a tuple/list of arrays.  Non-numeric entries are carried through unchanged.
+    and arrays, in key order (entries ``time``, ``t``, ``tau``, ``nq``, integers and
+    non-numeric entries are carried through unchanged); a tuple/list of arrays.  A dict
+    entry ``system`` holding an Exudyn ``GetSystemState()`` list (the plant_exudyn
+    layout) contributes its ODE2 coordinates, ODE2 velocities and ODE1 coordinates.
 
     Parameters
     ----------
@@ -128,8 +135,9 @@ class StateCodec:
         self.kind, self.fields = self._layout(template)
         self.size = int(sum(n for _, _, n in self.fields))
         self.names: list[str] = []
+        sysnames = {0: "ode2", 1: "ode2_t", 2: "ode1"}
         for key, shape, n in self.fields:
-            base = "x" if key is None else str(key)
+            base = "x" if key is None else (sysnames[key[1]] if isinstance(key, tuple) else str(key))
             self.names += [f"{base}[{i}]" for i in range(n)] if shape != () else [base]
 
     @staticmethod
@@ -142,11 +150,15 @@ class StateCodec:
             d = s if isinstance(s, Mapping) else vars(s)
             fields = []
             for k, v in d.items():
-                if k in _TIME_KEYS:
+                if k in _SKIP_KEYS or isinstance(v, (bool, int, np.integer)):
                     continue
-                a = np.asarray(v) if isinstance(v, (int, float, np.ndarray, list, tuple)) else None
-                if a is not None and a.dtype != object and np.issubdtype(a.dtype, np.number) \
-                        and not isinstance(v, bool):
+                if k == "system" and isinstance(v, (list, tuple)):
+                    for i in _EXUDYN_SYSTEM_STATE:
+                        if i < len(v) and np.size(v[i]) > 0:
+                            fields.append(((k, i), np.shape(v[i]), int(np.size(v[i]))))
+                    continue
+                a = np.asarray(v) if isinstance(v, (float, np.floating, np.ndarray, list, tuple)) else None
+                if a is not None and a.dtype != object and np.issubdtype(a.dtype, np.floating):
                     fields.append((k, a.shape, int(a.size)))
             return ("dict" if isinstance(s, Mapping) else "object"), fields
         if isinstance(s, (tuple, list)):
@@ -161,7 +173,8 @@ class StateCodec:
             return np.asarray(s, dtype=float).ravel().copy()
         if self.kind in ("dict", "object"):
             d = s if self.kind == "dict" else vars(s)
-            parts = [np.asarray(d[k], dtype=float).ravel() for k, _, _ in self.fields]
+            parts = [np.asarray(d[k[0]][k[1]] if isinstance(k, tuple) else d[k], dtype=float).ravel()
+                     for k, _, _ in self.fields]
         else:
             parts = [np.asarray(s[i], dtype=float).ravel() for i, _, _ in self.fields]
         return np.concatenate(parts) if parts else np.zeros(0)
@@ -186,7 +199,10 @@ class StateCodec:
         new = copy.deepcopy(self.template)
         d = new if self.kind == "dict" else vars(new)
         for (k, _, _), c in zip(self.fields, chunks):
-            d[k] = np.array(c) if np.ndim(c) else c
+            if isinstance(k, tuple):
+                d[k[0]][k[1]] = np.array(c, dtype=float)
+            else:
+                d[k] = np.array(c) if np.ndim(c) else c
         return new
 
 
