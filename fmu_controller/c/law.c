@@ -437,7 +437,7 @@ int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V
         /* refresh the norms (the update formula drifts) */
         for (int j = 0; j < m; j++) nrm[j] = dotn(n, B + (size_t)j * n, B + (size_t)j * n);
         /* Jacobi converges quadratically: after a sweep whose largest cosine was below
-         * LAW_SVD_TOL (1e-5), the remaining cosines are ~1e-10 and the next step starts
+         * LAW_SVD_TOL (1e-6), the remaining cosines are ~1e-12 and the next step starts
          * from this rotation anyway; stop. */
         if (offmax < LAW_SVD_TOL) break;
     }

@@ -21,10 +21,13 @@
  *   then the complement, each vector orthogonalised twice).
  * - Regularised pseudoinverse of J_hat, from its thin SVD J_hat = V diag(s) U^T
  *   (one-sided Jacobi on the rows of J_hat, warm-started from the previous step's
- *   rotation; sweeps stop once all cosines are below LAW_SVD_TOL, i.e. ~1e-10 after): a singular value s >= pinv_sigma_min is inverted exactly; below
- *   it the inverse is s / (s^2 + lambda^2) with
+ *   rotation; sweeps stop once all cosines are below LAW_SVD_TOL, i.e. ~1e-12 after).
+ *   A singular value s >= pinv_sigma_min is inverted exactly; below it the inverse is
+ *   s / (s^2 + lambda^2) with
  *   lambda^2 = pinv_lambda_max^2 (1 - (s / pinv_sigma_min)^2) (Maciejewski-Klein);
- *   s <= 1e-9 s_max counts as zero (rank deficiency) and gets inverse 0.
+ *   s <= 1e-9 s_max counts as zero (rank deficiency) and gets inverse 0.  The inverse
+ *   is continuous at pinv_sigma_min and never exceeds 1 / pinv_sigma_min
+ *   (for pinv_lambda_max >= pinv_sigma_min), so |J_hat^+ b| <= |b| / pinv_sigma_min.
  * - Null-space projector: N = I - U_r U_r^T, U_r the right singular vectors of J_hat with
  *   s > 1e-9 s_max (the numerical rank).  N is an exact orthogonal projector and
  *   J_hat N = 0 up to the discarded singular values, so the joint task never disturbs
@@ -43,7 +46,7 @@
 #define LAW_NC ROBOT_NC
 #define LAW_NPAIRS (ROBOT_NPAIRS > 0 ? ROBOT_NPAIRS : 1)
 #define LAW_RANK_RTOL 1e-9
-#define LAW_SVD_TOL 1e-5 /* stop Jacobi after a sweep with all |cos| below this */
+#define LAW_SVD_TOL 1e-6 /* stop Jacobi after a sweep with all |cos| below this */
 
 /* return codes of law_step */
 enum {
