@@ -17,7 +17,58 @@ from fmu_controller.robot import load_robot
 
 pin = pytest.importorskip("pinocchio")
 
-ROBOTS = ("two_arm_humanoid", "three_finger_hand")
+ROBOTS = ("two_arm_humanoid", "three_finger_hand", "general_tree")
+
+#: A test-only tree exercising what the shipped robots do not: rotated joint origins,
+#: general (non-coordinate) axes, prismatic joints, branching, fixed links with mass and
+#: contacts on different branches and at different depths.
+GENERAL_TREE_URDF = """<?xml version="1.0"?>
+<robot name="general_tree">
+  <link name="base"/>
+  <joint name="a1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="0.1 -0.2 0.3" rpy="0.3 -0.2 0.5"/><axis xyz="0 0.6 0.8"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <link name="l1"><inertial><origin xyz="0.05 0.02 -0.1" rpy="0.1 0.2 0.3"/><mass value="1.5"/>
+    <inertia ixx="0.02" ixy="0.001" ixz="0.002" iyy="0.03" iyz="0.003" izz="0.04"/></inertial></link>
+  <joint name="a2" type="prismatic"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0 0.1 -0.2" rpy="0 0.4 0"/><axis xyz="0.48 0.6 0.64"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <link name="l2"><inertial><origin xyz="0 0 -0.1"/><mass value="0.8"/>
+    <inertia ixx="0.004" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.001"/></inertial></link>
+  <joint name="fx" type="fixed"><parent link="l2"/><child link="l2b"/><origin xyz="0.1 0 0" rpy="0 0 0.7"/></joint>
+  <link name="l2b"><inertial><origin xyz="0.02 0 0" rpy="0.5 0 0"/><mass value="0.3"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.0015"/></inertial></link>
+  <joint name="a3" type="revolute"><parent link="l2b"/><child link="l3"/>
+    <origin xyz="0 0 -0.25" rpy="-0.6 0.1 0.2"/><axis xyz="0 0 -1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <link name="l3"><inertial><origin xyz="0 0.03 -0.12"/><mass value="0.6"/>
+    <inertia ixx="0.003" ixy="0.0002" ixz="0" iyy="0.003" iyz="0" izz="0.0008"/></inertial></link>
+  <joint name="c1" type="fixed"><parent link="l3"/><child link="rigid_contact_a"/>
+    <origin xyz="0.01 0.02 -0.2" rpy="0.2 0.3 -0.4"/></joint>
+  <link name="rigid_contact_a"/>
+  <joint name="b1" type="revolute"><parent link="l1"/><child link="m1"/>
+    <origin xyz="-0.1 0 -0.3" rpy="0 0 0"/><axis xyz="-0.6 0 0.8"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <link name="m1"><inertial><origin xyz="0 0 -0.15"/><mass value="1.1"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.002"/></inertial></link>
+  <joint name="b2" type="prismatic"><parent link="m1"/><child link="m2"/>
+    <origin xyz="0 0 -0.3" rpy="1.0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <link name="m2"><inertial><origin xyz="0.01 0 -0.05"/><mass value="0.4"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.0005"/></inertial></link>
+  <joint name="c2" type="fixed"><parent link="m2"/><child link="rigid_contact_b"/>
+    <origin xyz="0 0.05 -0.1" rpy="0 -0.5 0"/></joint>
+  <link name="rigid_contact_b"/>
+</robot>
+"""
+
+
+def _robot_source(name: str, tmp_dir) -> str:
+    if name != "general_tree":
+        return name
+    path = tmp_dir / "general_tree.urdf"
+    path.write_text(GENERAL_TREE_URDF)
+    return str(path)
 GRAVITY = np.array([0.0, 0.0, -9.81])
 SEEDS = (0, 1, 2)
 
@@ -88,8 +139,8 @@ class CModel:
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
-def models(request):
-    cm = CModel(request.param)
+def models(request, tmp_path_factory):
+    cm = CModel(_robot_source(request.param, tmp_path_factory.mktemp("urdf")))
     pm = pin.buildModelFromUrdf(str(cm.robot.urdf_path))
     return cm, pm, pm.createData()
 

@@ -85,6 +85,27 @@ unsigned long rbd_data_size(void)
     return (unsigned long)sizeof(RbdData);
 }
 
+/* exact identity test (URDF origins without rotation give exactly 1.0 and 0.0) */
+static int is_identity(const double R[9])
+{
+    return R[0] == 1.0 && R[4] == 1.0 && R[8] == 1.0 && R[1] == 0.0 && R[2] == 0.0 && R[3] == 0.0 &&
+           R[5] == 0.0 && R[6] == 0.0 && R[7] == 0.0;
+}
+
+/* +k (k = 1, 2, 3) if the unit axis is exactly +e_k, -k if exactly -e_k, else 0 */
+static int coordinate_axis(const double a[3])
+{
+    int k;
+    for (k = 0; k < 3; ++k) {
+        const double o1 = a[(k + 1) % 3], o2 = a[(k + 2) % 3];
+        if (o1 == 0.0 && o2 == 0.0) {
+            if (a[k] == 1.0) return k + 1;
+            if (a[k] == -1.0) return -(k + 1);
+        }
+    }
+    return 0;
+}
+
 /* ---- forward pass ---------------------------------------------------------------------- */
 
 void rbd_forward(const double *q, const double *qd, RbdData *d)
@@ -107,19 +128,32 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
 
         d->q[i] = qi;
         d->qd[i] = qdi;
-        mul33(Rp, jt->R0, RpR0);
+        if (is_identity(jt->R0)) memcpy(RpR0, Rp, sizeof RpR0);
+        else mul33(Rp, jt->R0, RpR0);
         mul3v(RpR0, jt->axis, d->z[i]); /* world axis: unchanged by the joint's own motion */
+        mul3v(Rp, jt->p0, r);
         if (jt->prismatic) {
-            double loc[3];
             memcpy(d->R[i], RpR0, sizeof RpR0);
-            for (k = 0; k < 3; ++k) loc[k] = jt->p0[k];
-            mul3v(Rp, loc, r);
             for (k = 0; k < 3; ++k) r[k] += d->z[i][k] * qi;
         } else {
-            double Rq[9];
-            axis_rotation(jt->axis, qi, Rq);
-            mul33(RpR0, Rq, d->R[i]);
-            mul3v(Rp, jt->p0, r);
+            const int ax = coordinate_axis(jt->axis);
+            if (ax != 0) {
+                /* rotation about +-e_k: only the two other columns of RpR0 change */
+                const int a = ax > 0 ? ax - 1 : -ax - 1;
+                const int c1 = (a + 1) % 3, c2 = (a + 2) % 3;
+                const double sq = ax > 0 ? sin(qi) : -sin(qi), cq = cos(qi);
+                double *Ri = d->R[i];
+                for (k = 0; k < 3; ++k) {
+                    const double x = RpR0[3 * k + c1], y = RpR0[3 * k + c2];
+                    Ri[3 * k + a] = RpR0[3 * k + a];
+                    Ri[3 * k + c1] = cq * x + sq * y;
+                    Ri[3 * k + c2] = cq * y - sq * x;
+                }
+            } else {
+                double Rq[9];
+                axis_rotation(jt->axis, qi, Rq);
+                mul33(RpR0, Rq, d->R[i]);
+            }
         }
         for (k = 0; k < 3; ++k) {
             d->p[i][k] = pp[k] + r[k];
