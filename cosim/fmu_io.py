@@ -193,6 +193,13 @@ class ControllerFMU:
             self._set = lambda: f.fmi3SetFloat64(f.component, self._in_vr, self._n_in_vr, self._in_ptr, self._n_in)
             self._get = lambda: f.fmi3GetFloat64(f.component, self._out_vr, self._n_out_vr, self._out_ptr, self._n_out)
         del c
+        if self.fmi_version == 3:
+            from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+            self._ev, self._term, self._early = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
+            self._last = fmi3Float64()
+            self._refs = (ctypes.byref(self._ev), ctypes.byref(self._term), ctypes.byref(self._early),
+                          ctypes.byref(self._last))
+            self._no_set = fmi3Boolean(True)
 
     def set_inputs(self) -> None:
         """Send the bound input buffer to the FMU."""
@@ -207,4 +214,6 @@ class ControllerFMU:
         if self.fmi_version == 2:
             self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
         else:
-            self.fmu.doStep(t, h)
+            self.fmu.fmi3DoStep(self.fmu.component, t, h, self._no_set, *self._refs)
+            if self._term.value:
+                raise FMUError(f"the FMU asked to terminate the simulation at t = {t:.6g} s")

@@ -119,8 +119,8 @@ class CoSimulation:
                 raise
         try:
             return self.plant_factory(sc.robot, sc.grasp, **opts)
-        except TypeError as exc:
-            raise ScenarioError(f"{sc.source}: bad [plant] options: {exc}") from None
+        except (TypeError, ValueError) as exc:  # the plant names the bad option
+            raise ScenarioError(f"{sc.source}: bad [plant] table: {exc}") from None
 
     def _channels(self, with_disturbance: bool) -> list[Channel]:
         tb, rows = self.table, self.robot.contact_rows
