@@ -1,7 +1,7 @@
 /* Small dense linear algebra for the controller (see linalg.h).
  *
  * All matrices are row-major and owned by the caller.  Nothing here allocates on the heap:
- * the SVD works in stack buffers of LA_MAXDIM x LA_MAXDIM doubles (2 x 18 KiB).
+ * the SVD works in two stack buffers of LA_MAXDIM x LA_MAXDIM doubles (2 x 18 KiB).
  * C99, libc and libm only. */
 #include "linalg.h"
 
@@ -164,19 +164,18 @@ static void la_rotate(int n, double *restrict a, double *restrict b, double c, d
     }
 }
 
-/* Make row k of X (count rows already orthonormal before it, length L) a unit vector
- * orthogonal to rows 0..k-1, starting from a standard basis vector. */
-static void la_complete_row(int k, int L, double *X)
+/* Make column k of X (L x r, row-major) a unit vector orthogonal to its columns 0..k-1
+ * (already orthonormal), starting from the standard basis vector that lies farthest
+ * outside their span.  Used for the singular vectors of zero singular values. */
+static void la_complete_col(int k, int L, int r, double *X)
 {
-    int e, t, i;
-    double *x = X + (long)k * L;
-    double best = -1.0;
+    int e, t, i, j;
+    double best = -1.0, nrm = 0.0;
     int best_e = 0;
-    /* pick the basis vector with the largest component outside span(rows 0..k-1) */
     for (e = 0; e < L; ++e) {
         double res = 1.0;
-        for (i = 0; i < k; ++i) {
-            const double c = X[(long)i * L + e];
+        for (j = 0; j < k; ++j) {
+            const double c = X[(long)e * r + j];
             res -= c * c;
         }
         if (res > best) {
@@ -184,25 +183,22 @@ static void la_complete_row(int k, int L, double *X)
             best_e = e;
         }
     }
-    for (i = 0; i < L; ++i) x[i] = 0.0;
-    x[best_e] = 1.0;
+    for (i = 0; i < L; ++i) X[(long)i * r + k] = (i == best_e) ? 1.0 : 0.0;
     for (t = 0; t < 2; ++t) { /* Gram-Schmidt twice for orthogonality to working precision */
-        for (i = 0; i < k; ++i) {
-            const double *xi = X + (long)i * L;
-            const double c = la_dot(L, xi, x);
-            int j;
-            for (j = 0; j < L; ++j) x[j] -= c * xi[j];
+        for (j = 0; j < k; ++j) {
+            double c = 0.0;
+            for (i = 0; i < L; ++i) c += X[(long)i * r + j] * X[(long)i * r + k];
+            for (i = 0; i < L; ++i) X[(long)i * r + k] -= c * X[(long)i * r + j];
         }
     }
-    {
-        const double nrm = sqrt(la_dot(L, x, x));
-        for (i = 0; i < L; ++i) x[i] /= nrm;
-    }
+    for (i = 0; i < L; ++i) nrm += X[(long)i * r + k] * X[(long)i * r + k];
+    nrm = sqrt(nrm);
+    for (i = 0; i < L; ++i) X[(long)i * r + k] /= nrm;
 }
 
 int la_svd(int m, int n, const double *A, double *U, double *s, double *V)
 {
-    double W[LA_MAXDIM * LA_MAXDIM];  /* r x L working rows, then X^T (unit rows) */
+    double W[LA_MAXDIM * LA_MAXDIM];  /* r x L working rows                        */
     double Qt[LA_MAXDIM * LA_MAXDIM]; /* r x r accumulated rotations               */
     double sv[LA_MAXDIM];
     int order[LA_MAXDIM];
@@ -265,30 +261,24 @@ int la_svd(int m, int n, const double *A, double *U, double *s, double *V)
         order[j + 1] = oi;
     }
 
-    /* Write outputs: the long-side factor X (L x r) and the short-side factor Q (r x r). */
+    /* Write outputs in descending order: the long-side factor X (L x r) from the unit rows
+     * of W, the short-side factor Q (r x r) from the rows of Qt. */
     {
-        double *X = tall ? U : V;    /* L x r */
-        double *Qo = tall ? V : U;   /* r x r */
-        /* Build X^T in W's storage, sorted: first copy rows in sorted order into Qo's
-         * space would alias, so reorder through sv indices directly. */
-        const double smax = sv[order[0]];
-        const double small = smax * (double)L * DBL_EPSILON;
-        double Xt[LA_MAXDIM * LA_MAXDIM];
+        double *X = tall ? U : V;  /* L x r */
+        double *Qo = tall ? V : U; /* r x r */
+        const double small = sv[order[0]] * (double)L * DBL_EPSILON;
         for (k = 0; k < r; ++k) {
             const int o = order[k];
             const double sk = sv[o];
-            double *xk = Xt + (long)k * L;
             s[k] = sk;
             if (sk > small && sk > 0.0) {
                 const double *wo = W + (long)o * L;
-                for (i = 0; i < L; ++i) xk[i] = wo[i] / sk;
+                for (i = 0; i < L; ++i) X[(long)i * r + k] = wo[i] / sk;
             } else {
-                la_complete_row(k, L, Xt);
+                la_complete_col(k, L, r, X); /* descending: columns 0..k-1 are already set */
             }
             for (i = 0; i < r; ++i) Qo[(long)i * r + k] = Qt[(long)o * r + i];
         }
-        for (k = 0; k < r; ++k)
-            for (i = 0; i < L; ++i) X[(long)i * r + k] = Xt[(long)k * L + i];
     }
     return converged ? 0 : -1;
 }
