@@ -1,0 +1,234 @@
+"""Linearize a scenario: the real Exudyn plant and the real controller FMU at an operating point.
+
+The operating point is set up exactly as the master (:mod:`cosim.master`) starts a run:
+plant built from ``[plant]``, FMU parameters from ``[controller]``, inputs from the first
+measurement and the reference profiles at ``t0`` (``q_ref`` and ``y_ref`` bound to the
+start values), ``exitInitializationMode``.  Optionally the loop is then run in
+Gauss-Seidel order up to ``t_op`` and linearized there.
+
+Also the ``linearize`` sub-command: :func:`add_linearize_parser`, :func:`linearize_command`,
+:func:`main_linearize`.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .linearize import ControllerLinearization, PlantLinearization, linearize_controller, linearize_plant
+from .stability import LoopModel, write_results
+
+__all__ = ["FmuController", "OperatingPoint", "operating_point", "linearize_scenario",
+           "add_linearize_parser", "linearize_command", "main_linearize"]
+
+_SEL = {1: [1] * 6, 2: [1, 1, 1, 0, 0, 0], 3: [0, 0, 0, 1, 1, 1]}
+
+
+class FmuController:
+    """:class:`cosim.linearize.SampledController` over a :class:`cosim.fmu_io.ControllerFMU`.
+
+    FMU state save/restore with fmpy's ``getFMUstate`` / ``setFMUstate``.
+    """
+
+    def __init__(self, fmu: Any, inputs: Mapping[str, np.ndarray], outputs: Sequence[str]) -> None:
+        self.fmu = fmu
+        self._u = {k: np.array(v, dtype=float) for k, v in inputs.items()}
+        self.inputs = {k: v.size for k, v in self._u.items()}
+        self.outputs = {k: fmu.size(k) for k in outputs}
+        self._states: list[Any] = []
+
+    def set_input(self, name: str, values: np.ndarray) -> None:
+        v = np.asarray(values, dtype=float).ravel()
+        self.fmu.set_values(name, v)
+        self._u[name] = v.copy()
+
+    def get_input(self, name: str) -> np.ndarray:
+        return self._u[name].copy()
+
+    def get_output(self, name: str) -> np.ndarray:
+        return np.array(self.fmu.get_values(name), dtype=float)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.fmu.do_step(t, h)
+
+    def get_state(self) -> Any:
+        s = self.fmu.fmu.getFMUstate()
+        self._states.append(s)
+        return (s, {k: v.copy() for k, v in self._u.items()})
+
+    def set_state(self, token: Any) -> None:
+        s, u = token
+        self.fmu.fmu.setFMUstate(s)
+        self._u = {k: v.copy() for k, v in u.items()}
+
+    def free_states(self) -> None:
+        for s in self._states:
+            try:
+                self.fmu.fmu.freeFMUstate(s)
+            except Exception:  # noqa: BLE001
+                pass
+        self._states.clear()
+
+
+class OperatingPoint:
+    """Plant, FMU and exchange buffers of a scenario at ``t`` (see :func:`operating_point`)."""
+
+    def __init__(self, scenario, plant, fmu, table, u, y, refs, t) -> None:
+        self.scenario, self.plant, self.fmu, self.table = scenario, plant, fmu, table
+        self.u, self.y, self.refs, self.t = u, y, refs, t
+
+    def inputs(self) -> dict[str, np.ndarray]:
+        return {c.target: self.u[s].copy() for c, s in self.table.inputs}
+
+    def close(self) -> None:
+        self.fmu.close()
+
+
+def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *, fmu: str | Path | None = None,
+                    t_op: float = 0.0, plant_factory: Any = None) -> OperatingPoint:
+    """Set up plant and FMU as the master does, and (optionally) run to ``t_op`` (Gauss-Seidel)."""
+    from .connections import MASTER_TO_FMU
+    from .fmu_io import ControllerFMU
+    from .master import CoSimulation
+    from .profiles import SignalProfile
+    from .scenario import load_scenario
+
+    sc = load_scenario(scenario, overrides)
+    sim = CoSimulation(sc, fmu=fmu, plant_factory=plant_factory)
+    tb = sim.table
+    plant = sim.plant_factory(sc.robot, sc.grasp, **dict(sc.plant))
+    f = ControllerFMU(sim.fmu_file, sc.fmi_version, instance_name="linearize")
+    u, y = np.zeros(tb.n_in), np.zeros(tb.n_out)
+    refs = {c.target: SignalProfile(c.target, tb.size(c), sc.references.get(c.target, ())) for c in MASTER_TO_FMU}
+    t0 = float(plant.time)
+    m = plant.measure()
+    f.instantiate(t0)
+    for name, vals in sc.controller.items():
+        f.set_values(name, vals)
+    f.enter_initialization()
+    tb.copy_measurements(m, u)
+    refs["q_ref"].bind(m["q"])
+    for c in MASTER_TO_FMU:
+        u[tb.input_slice[c.target]] = refs[c.target].evaluate(t0)
+    f.bind([c.target for c, _ in tb.inputs], [tb.size(c) for c, _ in tb.inputs], u,
+           [c.source for c, _ in tb.outputs], [tb.size(c) for c, _ in tb.outputs], y)
+    f.set_inputs()
+    f.exit_initialization()
+    f.get_outputs()
+    refs["y_ref"].bind(y[tb.output_slice["y_est"]])
+    u[tb.input_slice["y_ref"]] = refs["y_ref"].evaluate(t0)
+    H = sc.macro_step
+    t = t0
+    for _ in range(int(round(t_op / H))):
+        m = plant.measure()
+        tb.copy_measurements(m, u)
+        for c in MASTER_TO_FMU:
+            u[tb.input_slice[c.target]] = refs[c.target].evaluate(t)
+        f.set_inputs()
+        f.do_step(t, H)
+        f.get_outputs()
+        plant.step(y[tb.output_slice["tau"]], H)
+        t += H
+    m = plant.measure()
+    tb.copy_measurements(m, u)
+    for c in MASTER_TO_FMU:
+        u[tb.input_slice[c.target]] = refs[c.target].evaluate(t)
+    f.set_inputs()
+    return OperatingPoint(sc, plant, f, tb, u, y, refs, t)
+
+
+def _selection(sc: Any) -> list[int]:
+    task = int(np.ravel(sc.controller.get("task", [2]))[0])
+    if task == 4:
+        return [int(v) for v in np.ravel(sc.controller.get("task_mask", [1] * 6))]
+    return _SEL[task]
+
+
+def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None, *, fmu: str | Path | None = None,
+                       t_op: float = 0.0, plant_factory: Any = None, plant_kwargs: Mapping[str, Any] | None = None
+                       ) -> tuple[LoopModel, Any]:
+    """Linearize plant and FMU of a scenario at its initial state (or at ``t_op``).
+
+    Returns
+    -------
+    (LoopModel, Scenario)
+    """
+    op = operating_point(scenario, overrides, fmu=fmu, t_op=t_op, plant_factory=plant_factory)
+    sc = op.scenario
+    try:
+        ctrl = FmuController(op.fmu, op.inputs(), ["tau", "f_int", "y_est", "yd_est"])
+        try:
+            lc: ControllerLinearization = linearize_controller(ctrl, op.t, sc.macro_step)
+        finally:
+            ctrl.free_states()
+        lp: PlantLinearization = linearize_plant(op.plant, lc.tau0, **dict(plant_kwargs or {}))
+    finally:
+        op.close()
+    loop = LoopModel.connect(lp, lc, selection=[bool(v) for v in _selection(sc)],
+                             contact_rows=int(op.table.robot.contact_rows))
+    loop.info.update(scenario=sc.name, t_op=op.t, fmi_version=sc.fmi_version)
+    return loop, sc
+
+
+# --------------------------------------------------------------------------------------
+# command line
+# --------------------------------------------------------------------------------------
+def add_linearize_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``linearize SCENARIO --out DIR [--macro-step H] ...`` to an argparse sub-parser set."""
+    p = subparsers.add_parser("linearize", help="linearized closed-loop poles and the largest stable macro step")
+    p.add_argument("scenario", help="built-in scenario name (see `cosim scenarios`) or path to a .toml file")
+    p.add_argument("--out", required=True, type=Path, help="output directory (poles.json, stability.json, plots)")
+    p.add_argument("--macro-step", type=float, help="macro step H [s] of the discrete loop (default: the scenario's)")
+    p.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="coupling order (default: the scenario's)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the controller FMU")
+    p.add_argument("--fmu", type=Path, help="controller FMU file")
+    p.add_argument("--t-op", type=float, default=0.0, help="linearize at this time of a Gauss-Seidel run [s] (default 0)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key (TOML value)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    return p
+
+
+def linearize_command(args: argparse.Namespace) -> int:
+    """Run the ``linearize`` sub-command; returns the exit code."""
+    from .scenario import ScenarioError, parse_override
+
+    try:
+        ov = dict(parse_override(s) for s in args.set)
+        for key, val in (("macro_step", args.macro_step), ("fmi_version", args.fmi), ("order", args.order)):
+            if val is not None:
+                ov[f"simulation.{key}"] = val
+        if args.t_op < 0:
+            raise ScenarioError(f"--t-op must be >= 0, got {args.t_op}")
+        loop, sc = linearize_scenario(args.scenario, ov, fmu=args.fmu, t_op=args.t_op)
+        H, order = sc.macro_step, sc.simulation["order"]
+        res = write_results(args.out, loop, H, order,
+                            meta={"scenario": sc.name, "t_op_s": loop.info["t_op"], "fmi_version": sc.fmi_version},
+                            plots=not args.no_plots)
+    except ScenarioError as exc:
+        print(f"cosim linearize: scenario error: {exc}", file=sys.stderr)
+        return 1
+    except (FileNotFoundError, KeyError, ValueError) as exc:
+        print(f"cosim linearize: {exc}", file=sys.stderr)
+        return 1
+    st = res["stability"]
+    hmax = st["max_stable_macro_step_s"]
+    print(f"{sc.name}: {len(res['poles']['continuous_poles'])} poles; spectral radius at H = {H * 1e3:g} ms: "
+          f"{st['spectral_radius_at_macro_step']:.6f}; largest stable macro step ({order}): "
+          f"{'none' if hmax is None else f'{hmax * 1e3:.4g} ms'}; results in {args.out}")
+    return 0
+
+
+def main_linearize(argv: Sequence[str] | None = None) -> int:
+    """Stand-alone entry point: ``python -m cosim.linear_scenario SCENARIO --out DIR ...``."""
+    parser = argparse.ArgumentParser(prog="cosim")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_linearize_parser(sub)
+    args = parser.parse_args(["linearize", *(sys.argv[1:] if argv is None else argv)])
+    return linearize_command(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main_linearize())
