@@ -27,7 +27,8 @@
  *   lambda^2 = pinv_lambda_max^2 (1 - (s / pinv_sigma_min)^2) (Maciejewski-Klein);
  *   s <= 1e-9 s_max counts as zero (rank deficiency) and gets inverse 0.  The inverse
  *   is continuous at pinv_sigma_min and never exceeds 1 / pinv_sigma_min
- *   (for pinv_lambda_max >= pinv_sigma_min), so |J_hat^+ b| <= |b| / pinv_sigma_min.
+ *   (for pinv_lambda_max >= pinv_sigma_min / sqrt 2, as with the defaults), so
+ *   |J_hat^+ b| <= |b| / pinv_sigma_min.
  * - Null-space projector: N = I - U_r U_r^T, U_r the right singular vectors of J_hat with
  *   s > 1e-9 s_max (the numerical rank).  N is an exact orthogonal projector and
  *   J_hat N = 0 up to the discarded singular values, so the joint task never disturbs
