@@ -158,3 +158,32 @@ def test_svd_rejects_bad_dimensions(lib, m, n):
     r = max(min(m, n), 1)
     U, s, V = np.zeros((max(m, 1), r)), np.zeros(r), np.zeros((max(n, 1), r))
     assert lib.la_svd(m, n, ptr(A), ptr(U), ptr(s), ptr(V)) == -1
+
+
+@pytest.mark.parametrize("m,n,k", [(24, 26, 4), (33, 39, 3), (22, 27, 2), (26, 24, 4), (39, 33, 3), (14, 12, 2),
+                                   (12, 14, 3), (48, 48, 2)])
+def test_svd_exact_zero_columns(lib, m, n, k):
+    """Every k-th column exactly zero: rows at rounding-noise level must not stall convergence (rc 0)."""
+    rng = _rng(m * n + k)
+    A = rng.uniform(-1.0, 1.0, (m, n))
+    A[:, ::k] = 0.0
+    rc, U, s, V = _svd(lib, A)
+    r = min(m, n)
+    assert rc == 0
+    np.testing.assert_allclose(U @ np.diag(s) @ V.T, A, atol=1e-13 * max(m, n))
+    np.testing.assert_allclose(s, np.linalg.svd(A, compute_uv=False), atol=1e-13 * max(m, n))
+    np.testing.assert_allclose(U.T @ U, np.eye(r), atol=1e-12)
+    np.testing.assert_allclose(V.T @ V, np.eye(r), atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_svd_random_sparse_patterns(lib, seed):
+    """Random shapes with random zero patterns (as selection matrices and masks produce)."""
+    rng = _rng(100 + seed)
+    for _ in range(8):
+        m, n = rng.integers(1, LA_MAXDIM + 1, 2)
+        A = rng.standard_normal((m, n)) * (rng.random((m, n)) < rng.uniform(0.2, 1.0))
+        rc, U, s, V = _svd(lib, A)
+        assert rc == 0, (m, n)
+        np.testing.assert_allclose(U @ np.diag(s) @ V.T, A, atol=1e-12 * max(m, n))
+        np.testing.assert_allclose(s, np.linalg.svd(A, compute_uv=False), atol=1e-12 * max(m, n))

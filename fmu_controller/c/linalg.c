@@ -206,6 +206,7 @@ int la_svd(int m, int n, const double *A, double *U, double *s, double *V)
     const int r = tall ? n : m, L = tall ? m : n;
     int i, j, k, sweep, converged = 0;
     const double tol = 4.0 * DBL_EPSILON, tol2 = tol * tol;
+    double negligible;
 
     if (m <= 0 || n <= 0 || m > LA_MAXDIM || n > LA_MAXDIM) return -1;
 
@@ -215,6 +216,11 @@ int la_svd(int m, int n, const double *A, double *U, double *s, double *V)
             for (j = 0; j < n; ++j) W[(long)j * L + i] = A[(long)i * n + j];
     } else {
         memcpy(W, A, sizeof(double) * (size_t)m * (size_t)n);
+    }
+    {
+        double fro2 = 0.0;
+        for (i = 0; i < r * L; ++i) fro2 += W[i] * W[i];
+        negligible = DBL_EPSILON * DBL_EPSILON * fro2; /* squared row norm below eps ||A||_F */
     }
     for (i = 0; i < r * r; ++i) Qt[i] = 0.0;
     for (i = 0; i < r; ++i) Qt[(long)i * r + i] = 1.0;
@@ -230,6 +236,9 @@ int la_svd(int m, int n, const double *A, double *U, double *s, double *V)
                 const double alpha = nrm2[i], beta = nrm2[j];
                 const double gamma = la_dot(L, wi, wj);
                 double zeta, t, c, sn;
+                /* skip converged pairs, and rows at rounding-noise level (a zero singular value:
+                 * relative to its own norm such a row never becomes orthogonal) */
+                if (alpha <= negligible || beta <= negligible) continue;
                 if (gamma == 0.0 || !(gamma * gamma > tol2 * (alpha * beta))) continue;
                 converged = 0;
                 zeta = (beta - alpha) / (2.0 * gamma);
