@@ -584,10 +584,15 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
         LOG_ERROR(inst, "fmi2DeSerializeFMUstate: corrupted state (mode %u)", h.state);
         return fmi2Error;
     }
-    st = (SavedState *)mem_alloc(inst, sizeof(SavedState));
-    if (!st) {
-        LOG_ERROR(inst, "fmi2DeSerializeFMUstate: out of memory");
-        return fmi2Error;
+    if (*FMUstate) { /* re-use a state previously returned by this FMU */
+        st = as_saved(inst, "fmi2DeSerializeFMUstate", *FMUstate);
+        if (!st) return fmi2Error;
+    } else {
+        st = (SavedState *)mem_alloc(inst, sizeof(SavedState));
+        if (!st) {
+            LOG_ERROR(inst, "fmi2DeSerializeFMUstate: out of memory");
+            return fmi2Error;
+        }
     }
     st->magic = STATE_MAGIC;
     memcpy(&st->m, serializedState + sizeof h, sizeof(Model));

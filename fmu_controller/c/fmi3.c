@@ -700,10 +700,15 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
         LOG_ERROR(inst, "fmi3DeserializeFMUState: corrupted state (mode %u)", h.state);
         return fmi3Error;
     }
-    st = (SavedState *)calloc(1, sizeof(SavedState));
-    if (!st) {
-        LOG_ERROR(inst, "fmi3DeserializeFMUState: out of memory");
-        return fmi3Error;
+    if (*FMUState) { /* re-use a state previously returned by this FMU */
+        st = as_saved(inst, "fmi3DeserializeFMUState", *FMUState);
+        if (!st) return fmi3Error;
+    } else {
+        st = (SavedState *)calloc(1, sizeof(SavedState));
+        if (!st) {
+            LOG_ERROR(inst, "fmi3DeserializeFMUState: out of memory");
+            return fmi3Error;
+        }
     }
     st->magic = STATE_MAGIC;
     memcpy(&st->m, serializedState + sizeof h, sizeof(Model));

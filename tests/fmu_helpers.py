@@ -1,0 +1,170 @@
+"""Test helpers: build the controller FMUs once per session and drive them through fmpy.
+
+:class:`Driver` hides the FMI 2 / FMI 3 differences behind one interface that addresses
+variables by their base name (``q``, ``Mo``) and takes flat numpy arrays.  Its mapping
+from names to value references is read from the FMU's own ``modelDescription.xml`` (via
+fmpy), not from the generator, so the description is exercised too.  Log messages of
+the FMU are collected in :attr:`Driver.messages`.
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy import calloc as fmpy_calloc
+from fmpy import free as fmpy_free
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import FMU3Slave
+
+from fmu_controller.package import available_robots, build_fmu
+
+_TMP = Path(tempfile.mkdtemp(prefix="fmus_"))
+
+#: Robots whose URDF exists (the test matrix).
+ROBOTS = available_robots()
+
+
+@lru_cache(maxsize=None)
+def built_fmu(robot: str, fmi_version: int) -> Path:
+    """Build (once per session) and return the FMU of ``robot``."""
+    return build_fmu(robot, fmi_version, _TMP / "built")
+
+
+@lru_cache(maxsize=None)
+def unzipped(robot: str, fmi_version: int) -> str:
+    """Directory with the extracted FMU (shared by all drivers of the session)."""
+    return extract(str(built_fmu(robot, fmi_version)), unzipdir=str(_TMP / f"x_{robot}_{fmi_version}"))
+
+
+def start_pose(robot: str, nq: int) -> np.ndarray:
+    """A regular start configuration: the paper's pose for the two-arm robot."""
+    q = np.zeros(nq)
+    if robot == "two_arm_humanoid":
+        q[3] = q[10] = np.pi / 2
+    else:
+        q[:] = 0.3 * np.sin(np.arange(1, nq + 1))
+    return q
+
+
+class Driver:
+    """One FMU instance driven through fmpy's low-level API."""
+
+    def __init__(self, robot: str, fmi_version: int, logging_on: bool = False, unzipdir: str | None = None,
+                 instance_name: str = "ctl"):
+        self.robot, self.version = robot, fmi_version
+        self.unzipdir = unzipdir or unzipped(robot, fmi_version)
+        md = read_model_description(self.unzipdir)
+        self.md = md
+        self.vars: dict[str, tuple[str, list[int], int]] = {}  # base name -> (type, vrs, elements)
+        for v in md.modelVariables:
+            if fmi_version == 2:
+                base = re.sub(r"\[.*\]$", "", v.name)
+                t, vrs, _ = self.vars.get(base, (v.type, [], 0))
+                self.vars[base] = (t, vrs + [v.valueReference], len(vrs) + 1)
+            else:
+                n = int(np.prod([int(d.start) for d in v.dimensions])) if v.dimensions else 1
+                self.vars[v.name] = (v.type, [v.valueReference], n)
+        self.messages: list[tuple[int, str, str]] = []
+        self.time = 0.0
+        kw = dict(guid=md.guid, unzipDirectory=self.unzipdir,
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        if fmi_version == 2:
+            self.fmu = FMU2Slave(**kw)
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(fmpy_calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy_free)
+            self._cb = cb
+            self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
+        else:
+            self.fmu = FMU3Slave(**kw)
+            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3)
+
+    # ---- logging ------------------------------------------------------------------
+    def _log2(self, env, name, status, category, message):
+        self.messages.append((status, category.decode(), message.decode()))
+
+    def _log3(self, env, status, category, message):
+        self.messages.append((status, category.decode(), message.decode()))
+
+    def log_text(self) -> str:
+        """All messages so far, one per line."""
+        return "\n".join(m for _, _, m in self.messages)
+
+    # ---- variables ----------------------------------------------------------------
+    def size(self, name: str) -> int:
+        return self.vars[name][2]
+
+    def vr(self, name: str) -> list[int]:
+        return list(self.vars[name][1])
+
+    def set(self, name: str, values) -> None:
+        """Set all elements of ``name`` (flat, row-major)."""
+        t = self.vars[name][0]
+        vals = np.ravel(np.asarray(values, dtype=float if t in ("Real", "Float64") else int)).tolist()
+        f = self.fmu
+        if self.version == 2:
+            {"Real": f.setReal, "Integer": f.setInteger, "Boolean": f.setBoolean}[t](self.vr(name), vals)
+        else:
+            {"Float64": f.setFloat64, "Int32": f.setInt32, "Boolean": f.setBoolean}[t](self.vr(name), vals)
+
+    def get(self, name: str) -> np.ndarray:
+        t = self.vars[name][0]
+        f = self.fmu
+        if self.version == 2:
+            vals = {"Real": f.getReal, "Integer": f.getInteger, "Boolean": f.getBoolean}[t](self.vr(name))
+        else:
+            vals = {"Float64": f.getFloat64, "Int32": f.getInt32, "Boolean": f.getBoolean}[t](self.vr(name), self.size(name))
+        return np.array(vals)
+
+    def outputs(self) -> dict[str, np.ndarray]:
+        names = [n for n, v in ((v.name, v) for v in self.md.modelVariables) if v.causality == "output"]
+        bases = sorted({re.sub(r"\[.*\]$", "", n) for n in names})
+        return {b: self.get(b) for b in bases}
+
+    # ---- life cycle ---------------------------------------------------------------
+    def enter_init(self, start_time: float = 0.0) -> None:
+        self.time = start_time
+        if self.version == 2:
+            self.fmu.setupExperiment(startTime=start_time)
+            self.fmu.enterInitializationMode()
+        else:
+            self.fmu.enterInitializationMode(startTime=start_time)
+
+    def exit_init(self) -> None:
+        self.fmu.exitInitializationMode()
+
+    def init(self, start_values: dict | None = None, start_time: float = 0.0) -> None:
+        self.enter_init(start_time)
+        for k, v in (start_values or {}).items():
+            self.set(k, v)
+        self.exit_init()
+
+    def step(self, h: float) -> None:
+        self.fmu.doStep(self.time, h)
+        self.time += h
+
+    def free(self) -> None:
+        self.fmu.freeInstance()
+
+
+def inputs_at(k: int, nq: int, nx: int, q0: np.ndarray) -> dict[str, np.ndarray]:
+    """Deterministic, smoothly varying inputs for step ``k`` (same for FMI 2 and 3)."""
+    t = 0.0005 * k
+    i = np.arange(1, nq + 1)
+    return {
+        "q": q0 + 0.02 * np.sin(3.0 * t + i),
+        "qd": 0.06 * np.cos(3.0 * t + i),
+        "f": 2.0 * np.sin(2.0 * t + np.arange(nx)) + np.where(np.arange(nx) % 6 == 0, 5.0, 0.0),
+    }
+
+
+def c_double_array(values) -> ctypes.Array:
+    vals = list(values)
+    return (ctypes.c_double * len(vals))(*vals)
