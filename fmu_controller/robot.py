@@ -153,7 +153,10 @@ def robot_urdf_path(robot: str | Path) -> Path:
 def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
     if text is None:
         return np.full(n, default, dtype=float)
-    vals = [float(v) for v in text.split()]
+    try:
+        vals = [float(v) for v in text.split()]
+    except ValueError:
+        raise ValueError(f"expected {n} numbers, got {text!r}") from None
     if len(vals) != n:
         raise ValueError(f"expected {n} numbers, got {text!r}")
     return np.array(vals, dtype=float)
@@ -172,11 +175,13 @@ def _inertial(link: ET.Element) -> tuple[float, np.ndarray, np.ndarray]:
         return 0.0, np.zeros(3), np.zeros((3, 3))
     R, p = _origin(inert.find("origin"))
     m_el = inert.find("mass")
-    mass = float(m_el.get("value", "0")) if m_el is not None else 0.0
+    mass = float(_floats(m_el.get("value", "0"), 1)[0]) if m_el is not None else 0.0
+    if mass < 0.0:
+        raise ValueError(f"link {link.get('name')!r} has a negative mass {mass}")
     i_el = inert.find("inertia")
     I = np.zeros((3, 3))
     if i_el is not None:
-        g = lambda k: float(i_el.get(k, "0"))  # noqa: E731
+        g = lambda k: float(_floats(i_el.get(k, "0"), 1)[0])  # noqa: E731
         I = np.array([[g("ixx"), g("ixy"), g("ixz")], [g("ixy"), g("iyy"), g("iyz")], [g("ixz"), g("iyz"), g("izz")]])
     return mass, p, R @ I @ R.T
 
@@ -205,8 +210,29 @@ def load_robot(robot: str | Path) -> RobotModel:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise ValueError(f"{path}: not valid XML: {exc}") from exc
+    try:
+        return _load(path, root)
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from exc
+
+
+def _link_of(j: ET.Element, tag: str, links: dict) -> str:
+    el = j.find(tag)
+    name = el.get("link") if el is not None else None
+    if not name:
+        raise ValueError(f"joint {j.get('name')!r} has no <{tag} link=...>")
+    if name not in links:
+        raise ValueError(f"joint {j.get('name')!r} names {tag} link {name!r}, which is not declared")
+    return name
+
+
+def _load(path: Path, root: ET.Element) -> RobotModel:
     links = {l.get("name"): l for l in root.findall("link")}
     jels = root.findall("joint")
+    for j in jels:
+        _link_of(j, "parent", links)
+        _link_of(j, "child", links)
     children = {j.find("child").get("link") for j in jels}
     roots = [n for n in links if n not in children]
     if len(roots) != 1:

@@ -221,8 +221,6 @@ def test_malformed_urdf(tmp_path, body, match):
         load_robot(p)
 
 
-@pytest.mark.xfail(strict=True, reason="robot.py bug: a joint without <parent> raises AttributeError, "
-                                       "not a ValueError naming the file and joint")
 def test_joint_without_parent(tmp_path):
     p = _write(tmp_path, '<robot name="r"><link name="a"/><link name="b"/>'
                          '<joint name="j" type="revolute"><child link="b"/></joint></robot>')
@@ -230,8 +228,6 @@ def test_joint_without_parent(tmp_path):
         load_robot(p)
 
 
-@pytest.mark.xfail(strict=True, reason="robot.py bug: a joint whose child link is not declared raises a bare "
-                                       "KeyError('b') without the file or joint name")
 def test_undeclared_child_link(tmp_path):
     p = _write(tmp_path, '<robot name="r"><link name="a"/>'
                          '<joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint></robot>')
@@ -239,7 +235,6 @@ def test_undeclared_child_link(tmp_path):
         load_robot(p)
 
 
-@pytest.mark.xfail(strict=True, reason="robot.py bug: a negative mass is silently turned into 0 kg by _combine")
 def test_negative_mass_rejected(tmp_path):
     p = _write(tmp_path, _chain(extra="").replace('<link name="b"/>',
                                                   '<link name="b"><inertial><mass value="-1"/></inertial></link>'))
@@ -247,8 +242,6 @@ def test_negative_mass_rejected(tmp_path):
         load_robot(p)
 
 
-@pytest.mark.xfail(strict=True, reason="robot.py bug: a non-numeric attribute gives float()'s message "
-                                       "without the file name")
 def test_non_numeric_value_names_file(tmp_path):
     p = _write(tmp_path, _chain(axis='<axis xyz="1 x 0"/>'))
     with pytest.raises(ValueError, match="bad.urdf"):
