@@ -246,3 +246,13 @@ def test_non_numeric_value_names_file(tmp_path):
     p = _write(tmp_path, _chain(axis='<axis xyz="1 x 0"/>'))
     with pytest.raises(ValueError, match="bad.urdf"):
         load_robot(p)
+
+
+@pytest.mark.xfail(strict=True, reason="robot.py bug: two joints with the same child link (not a tree) load "
+                                       "silently as two joints")
+def test_link_with_two_parent_joints(tmp_path):
+    p = _write(tmp_path, '<robot name="r"><link name="a"/><link name="b"/>'
+                         '<joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint>'
+                         '<joint name="k" type="revolute"><parent link="a"/><child link="b"/></joint></robot>')
+    with pytest.raises(ValueError, match="bad.urdf"):
+        load_robot(p)
