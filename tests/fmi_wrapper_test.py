@@ -1,0 +1,396 @@
+"""Tests of the generic FMI 2 / FMI 3 wrappers (c/fmi2.c, c/fmi3.c) through fmpy.
+
+State machine, value access rules, FMU state (get/set, serialize), bad input with log
+messages, logging categories, many instances and instance isolation.  Calls that could
+crash a broken wrapper (NULL pointers, garbage states) run in a subprocess so that a crash
+fails the test instead of killing pytest.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from fmu_controller.robot import load_robot
+from fmu_helpers import ROBOTS, Driver, inputs_at, start_pose, unzipped
+
+ROBOT = ROBOTS[0]
+MODEL = load_robot(ROBOT)
+NQ, NX = MODEL.nq, MODEL.nx
+Q0 = start_pose(ROBOT, NQ)
+H = 0.0005
+ERROR = 3
+VERSIONS = [2, 3]
+
+
+def _feed(d: Driver, k: int) -> None:
+    for n, x in inputs_at(k, NQ, NX, Q0).items():
+        d.set(n, x)
+
+
+def _run(d: Driver, k0: int, n: int) -> list[np.ndarray]:
+    out = []
+    for k in range(k0, k0 + n):
+        _feed(d, k)
+        d.step(H)
+        o = d.outputs()
+        out.append(np.concatenate([o["tau"], o["qdd_cmd"], o["f_int"], o["y_est"]]))
+    return out
+
+
+def _started(version: int, logging_on: bool = False, **params) -> Driver:
+    d = Driver(ROBOT, version, logging_on=logging_on)
+    sv = {"q": Q0, "kI": 0.5, "f_int_ref": np.full(d.size("f_int_ref"), 20.0)}
+    sv.update(params)
+    d.init(sv)
+    return d
+
+
+# ---- FMU state ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_get_set_state_reproduces_continuation(version):
+    d = _started(version)
+    try:
+        _run(d, 0, 15)
+        state, t_saved = d.fmu.getFMUState(), d.time
+        first = _run(d, 15, 15)
+        d.fmu.setFMUState(state)
+        d.time = t_saved
+        again = _run(d, 15, 15)
+        np.testing.assert_array_equal(np.array(first), np.array(again))
+        # the internal state matters: a fresh instance fed the same inputs from step 15 differs
+        fresh = _started(version)
+        fresh.time = 0.0
+        other = _run(fresh, 15, 15)
+        fresh.free()
+        assert np.max(np.abs(np.array(other) - np.array(first))) > 1e-9
+        d.fmu.freeFMUState(state)
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_serialized_state_restores_in_a_new_instance(version):
+    d = _started(version)
+    _run(d, 0, 12)
+    state = d.fmu.getFMUState()
+    blob = d.fmu.serializeFMUState(state)
+    d.fmu.freeFMUState(state)
+    t_saved = d.time
+    first = _run(d, 12, 10)
+    d.free()
+
+    e = Driver(ROBOT, version)  # never initialized: the state carries the mode too
+    try:
+        st = e.fmu.deserializeFMUState(blob) if version == 3 else e.fmu.deSerializeFMUstate(blob)
+        e.fmu.setFMUState(st)
+        e.time = t_saved
+        again = _run(e, 12, 10)
+        np.testing.assert_array_equal(np.array(first), np.array(again))
+        # corrupted, truncated or foreign blobs are rejected with a message
+        bad = bytearray(blob)
+        bad[len(bad) // 2] ^= 0xFF
+        for b, word in ((bytes(bad), "corrupted"), (blob[:-8], "bytes given"), (b"x" * len(blob), "not a serialized")):
+            with pytest.raises(FMICallException):
+                e.fmu.deserializeFMUState(b) if version == 3 else e.fmu.deSerializeFMUstate(b)
+            assert word in e.messages[-1][2]
+        e.fmu.freeFMUState(st)
+    finally:
+        e.free()
+
+
+def test_state_of_another_fmu_is_rejected():
+    """An FMI 2 state blob of one robot does not deserialize into the other robot's FMU."""
+    if len(ROBOTS) < 2:
+        pytest.skip("needs two robots")
+    a, b = _started(2), Driver(ROBOTS[1], 2)
+    try:
+        st = a.fmu.getFMUState()
+        blob = a.fmu.serializeFMUState(st)
+        with pytest.raises(FMICallException):
+            b.fmu.deSerializeFMUstate(blob)
+        assert "fmi2DeSerializeFMUstate" in b.messages[-1][2]
+        a.fmu.freeFMUState(st)
+    finally:
+        a.free()
+        b.free()
+
+
+# ---- bad input ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("name,index,value", [("q", 2, np.nan), ("f", 0, np.inf), ("qd", 5, -np.inf)])
+def test_non_finite_input_is_rejected_and_instance_survives(version, name, index, value):
+    d = _started(version)
+    try:
+        _run(d, 0, 3)
+        before = d.get("tau")
+        x = inputs_at(3, NQ, NX, Q0)[name].copy()
+        good = d.get(name)
+        x[index] = value
+        with pytest.raises(FMICallException):
+            d.set(name, x)
+        msg = d.messages[-1]
+        assert msg[0] == ERROR and msg[1] == "logStatusError"
+        assert "not finite" in msg[2] and name in msg[2]
+        np.testing.assert_array_equal(d.get(name), good)  # nothing changed
+        np.testing.assert_array_equal(d.get("tau"), before)
+        _run(d, 3, 3)  # still usable
+        assert np.all(np.isfinite(d.get("tau")))
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("setting,word", [
+    ({"Mo": np.diag([1.0, 1.0, -1.0, 1.0, 1.0, 1.0])}, "Mo"),
+    ({"Mo": np.eye(6) + np.eye(6, k=1) * 0.5}, "Mo"),   # not symmetric
+    ({"task": 7}, "task"),
+])
+def test_invalid_parameter_fails_exit_initialization_with_message(version, setting, word):
+    d = Driver(ROBOT, version)
+    try:
+        d.enter_init()
+        d.set("q", Q0)
+        for k, v in setting.items():
+            d.set(k, v)
+        with pytest.raises(FMICallException):
+            d.exit_init()
+        errors = [m for s, c, m in d.messages if s == ERROR]
+        assert any(word in m for m in errors), d.log_text()
+        # still in initialization mode: correct the parameter and retry
+        d.set("Mo", np.eye(6))
+        d.set("task", 2)
+        d.exit_init()
+        _run(d, 0, 2)
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_calls_in_wrong_state_fail_without_crash(version):
+    d = Driver(ROBOT, version)
+    try:
+        with pytest.raises(FMICallException):
+            d.step(H)  # before initialization
+        assert "DoStep" in d.messages[-1][2] and "state" in d.messages[-1][2]
+        d.enter_init()
+        with pytest.raises(FMICallException):
+            d.enter_init()  # twice
+        d.set("q", Q0)
+        d.exit_init()
+        with pytest.raises(FMICallException):
+            d.set("tau", np.zeros(NQ))  # output
+        assert "output" in d.messages[-1][2]
+        with pytest.raises(FMICallException):
+            d.set("task", 1)  # fixed parameter after initialization
+        assert "fixed parameter" in d.messages[-1][2]
+        _run(d, 0, 2)
+        with pytest.raises(FMICallException):
+            d.fmu.doStep(d.time + 1.0, H)  # wrong communication point
+        with pytest.raises(FMICallException):
+            d.fmu.doStep(d.time, -H)
+        if version == 2:
+            with pytest.raises(FMICallException):
+                d.fmu.getReal([10 ** 6])
+            with pytest.raises(FMICallException):
+                d.fmu.getInteger(d.vr("q")[:1])  # wrong type
+        else:
+            with pytest.raises(FMICallException):
+                d.fmu.getFloat64([10 ** 6])
+            with pytest.raises(FMICallException):
+                d.fmu.getFloat64(d.vr("q"), NQ - 1)  # wrong nValues
+            with pytest.raises(FMICallException):
+                d.fmu.getFloat64([d.vr("q")[0] + 1])  # an element VR is not an FMI 3 value reference
+            with pytest.raises(FMICallException):
+                d.fmu.setFloat64([0], [1.0])  # time
+            assert d.fmu.getFloat64([0])[0] == pytest.approx(d.time)
+        _run(d, 2, 2)  # all the above changed nothing
+        d.fmu.terminate()
+        with pytest.raises(FMICallException):
+            d.step(H)
+        d.get("tau")  # outputs readable after terminate
+        d.fmu.reset()
+        d.init({"q": Q0})
+        _run(d, 0, 1)
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_tunable_parameters_in_step_mode(version):
+    d = _started(version)
+    e = _started(version)
+    try:
+        _run(d, 0, 5)
+        _run(e, 0, 5)
+        d.set("Bj", np.full(NQ, 5.0))  # tunable: accepted
+        a, b = _run(d, 5, 1)[0], _run(e, 5, 1)[0]
+        assert np.max(np.abs(a - b)) > 1e-6  # and it acts
+        ref = _run(d, 6, 1)[0]
+        with pytest.raises(FMICallException):
+            d.set("Mo", -np.eye(6))  # tunable but invalid: rolled back
+        assert "Mo" in d.log_text()
+        np.testing.assert_array_equal(d.get("Mo"), np.eye(6).ravel())
+        assert np.all(np.isfinite(ref))
+        _run(d, 7, 1)
+    finally:
+        d.free()
+        e.free()
+
+
+def test_wrong_guid_is_refused():
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(unzipped(ROBOT, 2))
+    fmu = FMU2Slave(guid="{00000000-0000-0000-0000-000000000000}", unzipDirectory=unzipped(ROBOT, 2),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="x")
+    with pytest.raises(Exception, match="instantiate"):
+        fmu.instantiate()
+    fmu.freeLibrary()
+
+
+# ---- logging --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_debug_logging_categories(version):
+    d = _started(version, logging_on=False)
+    try:
+        _run(d, 0, 2)
+        assert not any(c == "logAll" for _, c, _ in d.messages)
+        d.fmu.setDebugLogging(True, ["logAll"])
+        _run(d, 2, 2)
+        assert sum(c == "logAll" and "DoStep" in m for _, c, m in d.messages) == 2
+        with pytest.raises(FMICallException):
+            d.fmu.setDebugLogging(True, ["noSuchCategory"])
+        assert "noSuchCategory" in d.messages[-1][2]
+        d.fmu.setDebugLogging(False, [])
+        n = len(d.messages)
+        _run(d, 4, 2)
+        assert len(d.messages) == n
+        with pytest.raises(FMICallException):  # errors are logged even with logging off
+            d.set("tau", np.zeros(NQ))
+        assert d.messages[-1][1] == "logStatusError"
+    finally:
+        d.free()
+
+
+def test_logging_on_reports_events():
+    d = _started(2, logging_on=True)
+    try:
+        cats = {c for _, c, _ in d.messages}
+        assert "logEvents" in cats
+    finally:
+        d.free()
+
+
+# ---- many instances, isolation ----------------------------------------------------------
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_many_instances_in_one_process(version):
+    drivers = []
+    for i in range(200):
+        d = Driver(ROBOT, version, instance_name=f"c{i}")
+        d.init({"q": Q0})
+        _feed(d, 0)
+        d.step(H)
+        drivers.append(d)
+        if i % 2:  # free half of them right away, keep the others alive
+            drivers.pop().free()
+    taus = np.array([d.get("tau") for d in drivers])
+    assert len(drivers) == 100
+    np.testing.assert_array_equal(taus, np.broadcast_to(taus[0], taus.shape))
+    for d in drivers:
+        d.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_two_live_instances_do_not_share_state(version):
+    def alone(bj):
+        d = _started(version, Bj=np.full(NQ, bj))
+        out = _run(d, 0, 10)
+        d.free()
+        return np.array(out)
+
+    ref_a, ref_b = alone(20.0), alone(3.0)
+    a, b = _started(version, Bj=np.full(NQ, 20.0)), _started(version, Bj=np.full(NQ, 3.0))
+    try:
+        out_a, out_b = [], []
+        for k in range(10):  # interleaved
+            out_a += _run(a, k, 1)
+            out_b += _run(b, k, 1)
+        np.testing.assert_array_equal(np.array(out_a), ref_a)
+        np.testing.assert_array_equal(np.array(out_b), ref_b)
+        assert np.max(np.abs(ref_a - ref_b)) > 1e-6
+    finally:
+        a.free()
+        b.free()
+
+
+# ---- abuse in a subprocess --------------------------------------------------------------
+
+_ABUSE = textwrap.dedent(r"""
+    import ctypes, json, sys
+    import numpy as np
+    from fmu_helpers import Driver, ROBOTS, start_pose, unzipped
+    version = int(sys.argv[1])
+    d = Driver(ROBOTS[0], version)
+    dll, c = d.fmu.dll, d.fmu.component
+    p = "fmi%d" % version
+    res = {}
+    def call(name, *args):
+        f = getattr(dll, name)
+        res[name + str(len(res))] = f(*args)
+    vr = (ctypes.c_uint * 1)(d.vr("q")[0])
+    val = (ctypes.c_double * 1)(0.0)
+    n3 = () if version == 2 else (1,)
+    call(p + "DoStep", None, 0.0, 0.001, 1, *(() if version == 2 else (None, None, None, None)))
+    call(p + ("GetReal" if version == 2 else "GetFloat64"), None, vr, 1, val, *n3)
+    call(p + ("SetReal" if version == 2 else "SetFloat64"), c, None, 3, None, *((3,) if version == 3 else ()))
+    call(p + ("GetFMUstate" if version == 2 else "GetFMUState"), c, None)
+    call(p + ("SetFMUstate" if version == 2 else "SetFMUState"), c, None)
+    junk = (ctypes.c_double * 16)(*range(16))
+    call(p + ("SetFMUstate" if version == 2 else "SetFMUState"), c, ctypes.cast(junk, ctypes.c_void_p))
+    call(p + ("SerializedFMUstateSize" if version == 2 else "SerializedFMUStateSize"), c, None, None)
+    call(p + "SetDebugLogging", c, 1, 2, None)
+    call(p + "ExitInitializationMode", c)
+    if version == 3:
+        call("fmi3EnterEventMode", c)
+        call("fmi3EnterStepMode", c)
+        call("fmi3GetDirectionalDerivative", c, None, 0, None, 0, None, 0, None, 0)
+    else:
+        call("fmi2GetDirectionalDerivative", c, None, 0, None, 0, None, None)
+        call("fmi2CancelStep", c)
+    getattr(dll, p + "FreeInstance")(None)
+    d.init({"q": start_pose(ROBOTS[0], d.size("q"))})
+    if version == 2:
+        d.fmu.doStep(0.0, 0.0005)
+    else:
+        d.fmu.doStep(0.0, 0.0005)
+    ok = bool(np.all(np.isfinite(d.get("tau"))))
+    d.free()
+    print(json.dumps({"statuses": res, "ok": ok}))
+""")
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_null_and_garbage_arguments_do_not_crash(version, tmp_path):
+    script = tmp_path / "abuse.py"
+    script.write_text(_ABUSE)
+    tests = Path(__file__).resolve().parent
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tests), str(tests.parent)]))
+    res = subprocess.run([sys.executable, str(script), str(version)], capture_output=True, text=True, env=env,
+                         timeout=120)
+    assert res.returncode == 0, f"crashed or failed (rc {res.returncode}):\n{res.stderr[-2000:]}"
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["ok"]
+    assert out["statuses"] and all(s == ERROR for s in out["statuses"].values()), out["statuses"]
