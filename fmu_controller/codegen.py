@@ -32,6 +32,11 @@ def _c_num(v: float) -> str:
 
 def write_robot_data(robot: RobotModel, out_dir: Path) -> list[Path]:
     """Write ``robot_data.h`` and ``robot_data.c`` for ``robot`` into ``out_dir``."""
+    if robot.n_contacts < 2:
+        raise ValueError(
+            f"{robot.urdf_path}: the controller needs at least two contact frames (links named "
+            f"rigid_contact_* or point_contact_*), found {robot.n_contacts}"
+        )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     nc = robot.n_contacts

@@ -4,7 +4,7 @@ A URDF file is the single source of truth for a robot.  This module reads it int
 immutable :class:`RobotModel` (Pinocchio-style: the model is fixed, per-call data lives
 elsewhere) that both the C code generator of the FMU and the Exudyn plant build from.
 
-Conventions (see ``docs/conventions.md``):
+Conventions (see ``docs/architecture.md``):
 
 * Only ``revolute``, ``continuous``, ``prismatic`` and ``fixed`` joints are supported; the
   tree has a fixed base (the URDF root link).
@@ -230,9 +230,16 @@ def _link_of(j: ET.Element, tag: str, links: dict) -> str:
 def _load(path: Path, root: ET.Element) -> RobotModel:
     links = {l.get("name"): l for l in root.findall("link")}
     jels = root.findall("joint")
+    seen_children: dict[str, str] = {}
     for j in jels:
         _link_of(j, "parent", links)
-        _link_of(j, "child", links)
+        child = _link_of(j, "child", links)
+        if child in seen_children:
+            raise ValueError(
+                f"link {child!r} is the child of joints {seen_children[child]!r} and {j.get('name')!r}; "
+                "a URDF must describe a tree"
+            )
+        seen_children[child] = j.get("name")
     children = {j.find("child").get("link") for j in jels}
     roots = [n for n in links if n not in children]
     if len(roots) != 1:

@@ -248,8 +248,6 @@ def test_non_numeric_value_names_file(tmp_path):
         load_robot(p)
 
 
-@pytest.mark.xfail(strict=True, reason="robot.py bug: two joints with the same child link (not a tree) load "
-                                       "silently as two joints")
 def test_link_with_two_parent_joints(tmp_path):
     p = _write(tmp_path, '<robot name="r"><link name="a"/><link name="b"/>'
                          '<joint name="j" type="revolute"><parent link="a"/><child link="b"/></joint>'
