@@ -1,0 +1,268 @@
+"""Tests of cosim.stability and cosim.linear_scenario: closed loops, stable macro step, modes.
+
+Oracles: python-control's interconnect of the same blocks; co-simulation runs of the toy
+systems (cosim.linear_toys) and of the real Exudyn plant + controller FMU (cosim.master);
+the analytic object impedance 3 s^2 + 30 s + 200 = 0 (DESIGN.md sec. 3); a finite
+difference of the real sampled loop (measure -> FMU doStep -> plant step) as a whole.
+"""
+import json
+
+import numpy as np
+import pytest
+
+import control as ct
+
+from cosim.linear_toys import ToyController, ToyGraspPlant, toy_cosim
+from cosim.linearize import StateCodec, linearize_controller, linearize_plant
+from cosim.stability import (ORDERS, LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
+                             growth_rate, max_stable_macro_step, modes, write_results)
+
+
+def _toy(fref=1.0):
+    p, c = ToyGraspPlant(), ToyController()
+    m = p.measure()
+    for k in ("q", "qd", "f"):
+        c.set_input(k, m[k])
+    c.set_input("q_ref", m["q"])
+    c.set_input("f_int_ref", [fref])
+    return p, c
+
+
+@pytest.fixture(scope="module")
+def toy_loop():
+    p, c = _toy()
+    lc = linearize_controller(c, 0.0, 1e-3)
+    lp = linearize_plant(p, lc.tau0)
+    return LoopModel.connect(lp, lc, selection=[1, 0, 0, 0, 0, 0], contact_rows=1)
+
+
+def _sorted(e):
+    return np.array(sorted(e, key=lambda z: (round(z.real, 6), z.imag)))
+
+
+def test_interconnect_matches_closed_loop_matrix(toy_loop):
+    cl = continuous_closed_loop(toy_loop)
+    assert np.allclose(_sorted(cl.poles()), _sorted(np.linalg.eigvals(closed_loop_matrix(toy_loop))), atol=1e-8)
+    for order in ORDERS:
+        d = discrete_closed_loop(toy_loop, 2e-3, order)
+        assert d.dt == 2e-3
+        ref = np.linalg.eigvals(closed_loop_matrix(toy_loop, 2e-3, order))
+        assert np.allclose(_sorted(d.poles()), _sorted(ref), atol=1e-10)
+    # Jacobi carries one held torque per joint
+    assert closed_loop_matrix(toy_loop, 1e-3, "jacobi").shape[0] == toy_loop.n + toy_loop.nz + toy_loop.m
+
+
+def test_sampled_loop_tends_to_continuous(toy_loop):
+    sc = np.max(np.linalg.eigvals(closed_loop_matrix(toy_loop)).real)
+    assert growth_rate(toy_loop, 1e-5) == pytest.approx(sc, rel=1e-2)
+
+
+def _hf(Y):
+    """Amplitude of the step-to-step (second difference) content of the velocities."""
+    qd = Y[:, 2:4]
+    return np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_toy_max_stable_macro_step_matches_cosim(toy_loop, order):
+    Hs = max_stable_macro_step(toy_loop, order)["max_stable_macro_step_s"]
+    assert Hs is not None and 1e-4 < Hs < 0.05
+    for f, stable in ((0.8, True), (1.2, False)):
+        p, c = _toy()
+        n = 150
+        try:
+            _, Y = toy_cosim(p, c, f * Hs, n * f * Hs, order)
+            a = _hf(Y)
+            grew = a[-20:].mean() > a[5:25].mean()
+        except RuntimeError:
+            grew = True
+        assert grew != stable, f"H = {f} x predicted: expected {'stable' if stable else 'growing'}"
+
+
+def test_toy_step_response_overlays_cosim(toy_loop):
+    """Linear response to a squeeze-reference step vs the (nonlinear) toy co-simulation."""
+    H, n, A = 1e-3, 400, 0.2
+    p, c = _toy()
+    _, Y0 = toy_cosim(p, c, H, n * H, "gauss-seidel")
+    p, c = _toy(1.0 + A)
+    _, Y1 = toy_cosim(p, c, H, n * H, "gauss-seidel")
+    sysd = discrete_closed_loop(toy_loop, H, inputs=["f_int_ref[0]"], outputs=["f[0]", "q[0]"])
+    r = ct.forced_response(sysd, T=np.arange(n + 1) * H, U=A * np.ones((1, n + 1)))
+    for j, col in ((0, 4), (1, 0)):
+        d = Y1[:, col] - Y0[:, col]
+        lin = r.outputs[j]
+        assert np.sqrt(np.mean((d - lin) ** 2)) / np.ptp(lin) < 0.05
+
+
+def test_modes_have_damping_and_labels(toy_loop):
+    ms = modes(toy_loop)
+    assert len(ms) == toy_loop.n + toy_loop.nz
+    for e in ms:
+        s = complex(*e["s"])
+        assert e["wn_rad_s"] == pytest.approx(abs(s))
+        if e["damping_ratio"] is not None:
+            assert e["damping_ratio"] == pytest.approx(-s.real / abs(s))
+    assert any(e["label"].startswith("squeeze") for e in ms)
+    d = modes(toy_loop, 1e-3)
+    for e in d:  # continuous equivalents are log(z)/H
+        z = complex(*e["pole"])
+        assert complex(*e["s"]) == pytest.approx(np.log(z) / 1e-3)
+
+
+def test_bad_arguments(toy_loop):
+    with pytest.raises(ValueError, match="order"):
+        closed_loop_matrix(toy_loop, 1e-3, "gauss")
+    with pytest.raises(ValueError, match="macro step"):
+        closed_loop_matrix(toy_loop, -1.0)
+
+
+def test_write_results(toy_loop, tmp_path):
+    res = write_results(tmp_path, toy_loop, 1e-3, meta={"scenario": "toy"})
+    poles = json.loads((tmp_path / "poles.json").read_text())
+    stab = json.loads((tmp_path / "stability.json").read_text())
+    assert len(poles["continuous_poles"]) == len(poles["discrete_poles"]) == toy_loop.n + toy_loop.nz
+    assert all(len(p) == 2 for p in poles["discrete_poles"])
+    assert stab["max_stable_macro_step_s"] == pytest.approx(res["stability"]["max_stable_macro_step_s"])
+    assert (tmp_path / "pole_map.png").stat().st_size > 1000
+    assert (tmp_path / "damping_vs_macro_step.png").stat().st_size > 1000
+
+
+# ---------------------------------------------------------------- the real plant and FMU
+#: Linearize the paper experiment at an equilibrium-like start: references at the start values, no squeeze.
+EQ = {"simulation.fmi_version": 2, "references.q_ref.value": [0.0, 0.0], "references.f_int_ref.value": 0.0}
+
+
+def _plant_factory(*args, **kwargs):
+    """build_plant with every step integrating from the plant's own time.
+
+    Workaround (remove when plant_exudyn sets ``it.startTime``): the explicit Exudyn solver
+    integrates from ``it.startTime`` (0), so without it the k-th ``step(tau, H)`` covers k H.
+    """
+    from plant_exudyn import build_plant
+
+    p = build_plant(*args, **kwargs)
+    step = p.step
+
+    def fixed(tau, dt):
+        it = p._solver.it
+        if hasattr(it, "startTime"):
+            it.startTime = p.time
+        step(tau, dt)
+
+    p.step = fixed
+    return p
+
+
+@pytest.fixture(scope="module")
+def paper_loop():
+    pytest.importorskip("exudyn")
+    from cosim.linear_scenario import linearize_scenario
+    try:
+        return linearize_scenario("paper-position-only", EQ)
+    except Exception as exc:  # pragma: no cover - FMU not buildable here
+        pytest.skip(f"controller FMU / plant not available: {exc}")
+
+
+def test_paper_object_poles_match_analytic(paper_loop):
+    loop, _ = paper_loop
+    analytic = np.roots([3.0, 30.0, 200.0])  # -5 +- 6.455j (DESIGN.md prints 5.77j: a slip)
+    ms = [e for e in modes(loop) if e["label"].startswith("object impedance")]
+    s = np.array([complex(*e["s"]) for e in ms])
+    for a in analytic:
+        close = np.abs(s - a) / abs(a) < 0.05
+        assert close.sum() >= 3, f"expected the x, y, z object modes near {a:.3f}, got {np.round(s, 3)}"
+
+
+def test_sampled_real_loop_matches_fd_of_the_cosim_step(paper_loop):
+    """Spectral radius of the model vs a finite difference of measure -> doStep -> plant step."""
+    from cosim.linear_scenario import FmuController, operating_point
+    loop, sc = paper_loop
+    H = sc.macro_step
+    op = operating_point("paper-position-only", EQ, plant_factory=_plant_factory)
+    try:
+        tb, u, y, p, f = op.table, op.u, op.y, op.plant, op.fmu
+        ctrl = FmuController(f, op.inputs(), ["tau"])
+        tok = ctrl.get_state()
+        s0 = p.get_state()
+        codec = StateCodec(s0)
+        x0 = codec.to_vector(s0)
+
+        def F(x):
+            p.set_state(codec.from_vector(x))
+            ctrl.set_state(tok)
+            tb.copy_measurements(p.measure(), u)
+            f.set_inputs()
+            f.do_step(0.0, H)
+            f.get_outputs()
+            p.step(y[tb.output_slice["tau"]].copy(), H)
+            return codec.to_vector(p.get_state())
+
+        n = x0.size
+        M = np.zeros((n, n))
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = 1e-6 * max(1.0, abs(x0[i]))
+            M[:, i] = (F(x0 + e) - F(x0 - e)) / (2 * e[i])
+        ctrl.free_states()
+    finally:
+        op.close()
+    Md = closed_loop_matrix(loop, H, "gauss-seidel")
+    assert np.max(np.abs(M - Md)) < 0.01 * np.max(np.abs(M))
+    assert np.max(np.abs(np.linalg.eigvals(Md))) == pytest.approx(np.max(np.abs(np.linalg.eigvals(M))), abs=2e-3)
+
+
+def test_paper_step_response_overlays_cosim(paper_loop):
+    """Object response to a 0.5 N step of F_ref[x]: linear model vs co-simulation difference."""
+    from cosim.master import run_scenario
+    loop, _ = paper_loop
+    H, T, A = 5e-4, 0.5, 0.5
+    ov = {**EQ, "simulation.record_interval": H}
+    kw = dict(t_end=T, macro_step=H, plots=False, plant_factory=_plant_factory)
+    nom = run_scenario("paper-position-only", overrides=ov, **kw)
+    per = run_scenario("paper-position-only", overrides={**ov, "references.F_ref": {"kind": "constant", "index": [1], "value": [A]}}, **kw)
+    assert nom.summary["status"] == per.summary["status"] == "ok"
+    d = per["object_position"][:, 0] - nom["object_position"][:, 0]
+    sysd = discrete_closed_loop(loop, H, inputs=["F_ref[0]"], outputs=["object_position[0]"])
+    nT = len(nom.time)
+    lin = ct.forced_response(sysd, T=np.arange(nT) * H, U=A * np.ones((1, nT))).outputs.ravel()
+    nrms = np.sqrt(np.mean((d - lin) ** 2)) / np.ptp(lin)
+    print(f"NRMS linear vs co-simulation (object x, F_ref step): {nrms:.4f}")
+    assert np.ptp(lin) > 1e-3  # a visible response (2.5 mm expected)
+    assert nrms < 0.05
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_paper_max_stable_macro_step_matches_cosim(paper_loop, order):
+    from cosim.master import run_scenario
+    loop, _ = paper_loop
+    Hs = max_stable_macro_step(loop, order)["max_stable_macro_step_s"]
+    print(f"predicted largest stable macro step ({order}): {Hs * 1e3:.4f} ms")
+    for f, stable in ((0.8, True), (1.2, False)):
+        H = f * Hs
+        n = 240
+        r = run_scenario("paper-position-only", overrides={**EQ, "simulation.record_interval": H, "simulation.order": order},
+                         t_end=n * H, macro_step=H, plots=False, plant_factory=_plant_factory)
+        if r.summary["status"] != "ok":
+            grew = True
+        else:
+            qd = r["qd"]
+            a = np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
+            grew = a[-30:].mean() > a[5:35].mean()
+        assert grew != stable, f"{order}, H = {f} x {Hs:.3g} s: expected {'stable' if stable else 'growing'} ({r.summary.get('failure')})"
+
+
+def test_linearize_command_writes_files(tmp_path):
+    pytest.importorskip("exudyn")
+    import argparse
+    from cosim.linear_scenario import add_linearize_parser, linearize_command
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    add_linearize_parser(sub)
+    args = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots"])
+    assert linearize_command(args) == 0
+    poles = json.loads((tmp_path / "poles.json").read_text())
+    stab = json.loads((tmp_path / "stability.json").read_text())
+    assert len(poles["continuous_poles"]) == 40 and poles["macro_step_s"] == 5e-4
+    assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3  # the default 0.5 ms sits inside, 1 ms outside
+    bad = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--set", "controller.nokey=1"])
+    assert linearize_command(bad) == 1
