@@ -67,7 +67,6 @@ def bench_c(unzipdir: str, md, q0: np.ndarray, nx: int, steps: int, repeats: int
 def bench_fmpy(unzipdir: str, md, q0: np.ndarray, nx: int, steps: int, repeats: int) -> tuple[list, list]:
     nq = len(q0)
     vr_in = vrs(md, "q") + vrs(md, "qd") + vrs(md, "f")
-    vr_in = [v for v in vr_in]
     vr_q, vr_tau = vrs(md, "q"), vrs(md, "tau")
     assert len(vr_in) == 2 * nq + nx
     med_step, med_io = [], []

@@ -273,13 +273,22 @@ def test_debug_logging_categories(version):
         with pytest.raises(FMICallException):
             d.fmu.setDebugLogging(True, ["noSuchCategory"])
         assert "noSuchCategory" in d.messages[-1][2]
-        d.fmu.setDebugLogging(False, [])
+        d.fmu.setDebugLogging(True, ["logAll", "logEvents"])
+        d.fmu.setDebugLogging(False, ["logAll"])  # switches off only logAll
         n = len(d.messages)
         _run(d, 4, 2)
+        assert len(d.messages) == n
+        d.fmu.setDebugLogging(False, [])
+        d.fmu.setDebugLogging(True, ["logEvents"])
+        d.fmu.setDebugLogging(False, [])
+        _run(d, 6, 2)
         assert len(d.messages) == n
         with pytest.raises(FMICallException):  # errors are logged even with logging off
             d.set("tau", np.zeros(NQ))
         assert d.messages[-1][1] == "logStatusError"
+        d.fmu.setDebugLogging(True, ["logEvents"])
+        d.fmu.terminate()
+        assert d.messages[-1][1] == "logEvents" and "terminated" in d.messages[-1][2]
     finally:
         d.free()
 

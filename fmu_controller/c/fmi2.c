@@ -160,9 +160,12 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     size_t i;
     int k, on[N_CAT] = {0, 0, 0, 0};
     BEGIN("fmi2SetDebugLogging", ST_ANY);
+    /* nCategories = 0: all categories on/off.  Otherwise loggingOn enables only the
+     * listed categories, and loggingOff disables the listed ones and keeps the others. */
     if (nCategories == 0) {
         for (k = 0; k < N_CAT; k++) on[k] = loggingOn ? 1 : 0;
     } else {
+        if (!loggingOn) memcpy(on, inst->cat_on, sizeof on);
         if (!categories) {
             LOG_ERROR(inst, "fmi2SetDebugLogging: categories is NULL but nCategories = %lu", (unsigned long)nCategories);
             return fmi2Error;

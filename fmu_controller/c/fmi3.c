@@ -155,9 +155,12 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
     size_t i;
     int k, on[N_CAT] = {0, 0, 0, 0};
     BEGIN("fmi3SetDebugLogging", ST_ANY);
+    /* nCategories = 0: all categories on/off.  Otherwise loggingOn enables only the
+     * listed categories, and loggingOff disables the listed ones and keeps the others. */
     if (nCategories == 0) {
         for (k = 0; k < N_CAT; k++) on[k] = loggingOn ? 1 : 0;
     } else {
+        if (!loggingOn) memcpy(on, inst->cat_on, sizeof on);
         if (!categories) {
             LOG_ERROR(inst, "fmi3SetDebugLogging: categories is NULL but nCategories = %lu", (unsigned long)nCategories);
             return fmi3Error;
