@@ -403,3 +403,93 @@ def test_null_and_garbage_arguments_do_not_crash(version, tmp_path):
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["ok"]
     assert out["statuses"] and all(s == ERROR for s in out["statuses"].values()), out["statuses"]
+
+
+# ---- no heap use in doStep, only libc/libm ------------------------------------------------
+
+_ALLOC_DRIVER = r"""
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi2FunctionTypes.h"
+/* count heap calls made while `counting` is set (the FMU's calls resolve to these) */
+extern void *__libc_malloc(size_t), *__libc_calloc(size_t, size_t), *__libc_realloc(void *, size_t);
+extern void __libc_free(void *);
+static int counting = 0;
+static long n_alloc = 0;
+void *malloc(size_t n) { if (counting) n_alloc++; return __libc_malloc(n); }
+void *calloc(size_t a, size_t b) { if (counting) n_alloc++; return __libc_calloc(a, b); }
+void *realloc(void *p, size_t n) { if (counting) n_alloc++; return __libc_realloc(p, n); }
+void free(void *p) { if (counting && p) n_alloc++; __libc_free(p); }
+static void lg(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c, fmi2String m, ...) {
+    (void)e; (void)n; (void)s; (void)c; fprintf(stderr, "%s\n", m);
+}
+static void *cb_calloc(size_t a, size_t b) { return calloc(a, b); }
+static void cb_free(void *p) { free(p); }
+int main(int argc, char **argv) {
+    void *lib = dlopen(argv[1], RTLD_NOW);
+    fmi2CallbackFunctions cb = {lg, cb_calloc, cb_free, NULL, NULL};
+    fmi2InstantiateTYPE *inst_f; fmi2EnterInitializationModeTYPE *enter; fmi2ExitInitializationModeTYPE *exit_;
+    fmi2DoStepTYPE *step; fmi2SetRealTYPE *setr; fmi2FreeInstanceTYPE *freei;
+    fmi2ValueReference vr[2] = {(fmi2ValueReference)atoi(argv[3]), (fmi2ValueReference)atoi(argv[4])};
+    double q[2] = {1.5707963267948966, 1.5707963267948966};
+    fmi2Component c;
+    int k, bad = 0;
+    if (!lib) { fprintf(stderr, "%s\n", dlerror()); return 1; }
+    *(void **)&inst_f = dlsym(lib, "fmi2Instantiate");
+    *(void **)&enter = dlsym(lib, "fmi2EnterInitializationMode");
+    *(void **)&exit_ = dlsym(lib, "fmi2ExitInitializationMode");
+    *(void **)&step = dlsym(lib, "fmi2DoStep");
+    *(void **)&setr = dlsym(lib, "fmi2SetReal");
+    *(void **)&freei = dlsym(lib, "fmi2FreeInstance");
+    c = inst_f("a", fmi2CoSimulation, argv[2], "", &cb, fmi2False, fmi2False);
+    if (!c) return 1;
+    enter(c);
+    setr(c, vr, 2, q);
+    if (exit_(c) > fmi2Warning) return 1;
+    counting = 1;
+    for (k = 0; k < 200; k++) {
+        q[0] = 1.5707963267948966 + 1e-3 * k;
+        bad |= setr(c, vr, 1, q) > fmi2Warning;
+        bad |= step(c, k * 0.0005, 0.0005, fmi2True) > fmi2Warning;
+    }
+    counting = 0;
+    freei(c);
+    printf("%ld %d\n", n_alloc, bad);
+    return 0;
+}
+"""
+
+
+def test_do_step_makes_no_heap_allocation_and_links_only_libc_libm(tmp_path):
+    import shutil
+
+    from fmpy import read_model_description
+
+    from fmu_controller.build import fmi_include_dir
+    from fmu_controller.package import platform_folder
+
+    unz = unzipped(ROBOT, 2)
+    md = read_model_description(unz)
+    folder, ext = platform_folder(2)
+    lib = Path(unz) / "binaries" / folder / (md.coSimulation.modelIdentifier + ext)
+    readelf = shutil.which("readelf")
+    if readelf:
+        needed = subprocess.run([readelf, "-d", str(lib)], capture_output=True, text=True).stdout
+        libs = {line.split("[")[1].split("]")[0] for line in needed.splitlines() if "NEEDED" in line}
+        assert libs <= {"libc.so.6", "libm.so.6"}, libs
+    src = tmp_path / "alloc.c"
+    src.write_text(_ALLOC_DRIVER)
+    exe = tmp_path / "alloc"
+    cc = os.environ.get("CC") or shutil.which("cc") or "gcc"
+    subprocess.run([cc, "-O1", "-I", str(fmi_include_dir(2)), str(src), "-o", str(exe), "-ldl"], check=True)
+    vr_q = {v.name: v.valueReference for v in md.modelVariables}
+    # q[4] and q[11]: the start pose of the two-arm robot (any regular pose does for other robots)
+    names = ("q[4]", "q[11]") if ROBOT == "two_arm_humanoid" else ("q[1]", "q[2]")
+    res = subprocess.run([str(exe), str(lib), md.guid, str(vr_q[names[0]]), str(vr_q[names[1]])],
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    n_alloc, bad = map(int, res.stdout.split())
+    assert bad == 0, res.stderr
+    assert n_alloc == 0
