@@ -136,8 +136,16 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
                 _add(zf, f"sources/{n}", (src / n).read_bytes())
             _add(zf, "resources/build_info.txt", (_build_hash(xml, src, names) + "\n").encode())
         target = out_dir / f"{ident}.fmu"
-        shutil.move(str(tmp_fmu), str(target.with_suffix(".fmu.part")))
-        os.replace(target.with_suffix(".fmu.part"), target)
+        # atomic publish, safe when several processes build the same FMU at once
+        fd, part = tempfile.mkstemp(prefix=f".{ident}.", suffix=".part", dir=out_dir)
+        os.close(fd)
+        try:
+            shutil.copyfile(tmp_fmu, part)
+            os.chmod(part, 0o644)
+            os.replace(part, target)
+        except BaseException:
+            Path(part).unlink(missing_ok=True)
+            raise
     return target
 
 

@@ -230,3 +230,14 @@ def test_fmu_path_prefers_current_prebuilt(tmp_path, monkeypatch):
             dst.writestr(item, b"0" * 64 + b"\n" if item.filename == "resources/build_info.txt" else data)
     p = fmu_path(robot, 2)
     assert p != stale and (tmp_path / "cache") in p.parents
+
+
+def test_concurrent_builds_of_the_same_fmu(tmp_path):
+    """Several processes (e.g. Dask workers) building one FMU at once all get a valid file."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    robot = ROBOTS[0]
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        paths = list(ex.map(build_fmu, [robot] * 2, [2] * 2, [tmp_path] * 2))
+    assert len(set(paths)) == 1 and validate_fmu(str(paths[0])) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{robot}_fmi2.fmu"]
