@@ -1,0 +1,54 @@
+"""Command line and sweep with the real FMU and plant: a run, a diverging run, a 2-point sweep."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from cosim.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def cosim(*args, timeout=300):
+    return subprocess.run([sys.executable, "-m", "cosim", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def test_cli_run_writes_results(tmp_path):
+    r = cosim("run", "paper-position-only", "--out", str(tmp_path), "--t-end", "0.1", "--fmi", "2",
+              "--set", "controller.kP=0.3")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "ok" and s["fmi_version"] == 2 and s["t_reached"] == 0.1
+    assert "source" in s and "controller.kP" in s["source"]
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0]
+    assert header.startswith("t [s],q1 [rad]")
+
+
+def test_cli_divergence_exits_nonzero_and_keeps_results(tmp_path):
+    # 5 ms is ten times the paper default: far outside the sampled-loop stability boundary
+    r = cosim("run", "paper-position-only", "--out", str(tmp_path), "--macro-step", "0.005", "--t-end", "10", "--quiet")
+    assert r.returncode == 2, r.stderr
+    assert "t = " in r.stderr and ("diverged" in r.stderr or "failure" in r.stderr)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "failed" and s["failure"] in r.stderr
+    assert 0 < s["t_reached"] < 10
+    data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert data[-1, 0] == s["t_reached"] and data.shape[0] >= 2
+    assert (tmp_path / "joint_angles.png").is_file()
+
+
+def test_sweep_two_runs_on_dask(tmp_path):
+    table = run_sweep("object-push", {"controller.kP": [0.2, 0.3]}, tmp_path,
+                      overrides={"simulation.t_end": 0.05}, workers=2, scheduler="distributed")
+    assert [row["controller.kP"] for row in table] == [0.2, 0.3]
+    assert all(row["status"] == "ok" for row in table), table
+    js = json.loads((tmp_path / "sweep.json").read_text())
+    assert len(js["runs"]) == 2
+    lines = (tmp_path / "sweep.csv").read_text().splitlines()
+    assert len(lines) == 3 and lines[0].startswith("controller.kP,run_dir,status")
+    for i in range(2):
+        assert (tmp_path / f"run_{i}" / "summary.json").is_file()
