@@ -87,6 +87,29 @@ class OperatingPoint:
         self.fmu.close()
 
 
+def _time_consistent(plant: Any) -> Any:
+    """Make ``plant.step`` integrate from the plant's own time (workaround, see below).
+
+    plant_exudyn (as of this writing) sets ``it.currentTime`` but not ``it.startTime`` before
+    ``SolveSteps``; Exudyn's explicit solver then integrates from ``startTime`` = 0, so the
+    k-th call of ``step(tau, H)`` covers ``k H`` and a step after ``set_state`` to a later
+    time covers ``t + dt``.  Setting ``startTime`` to the plant's time first is harmless once
+    the plant does it itself.
+    """
+    it = getattr(getattr(plant, "_solver", None), "it", None)
+    if it is None or not hasattr(it, "startTime") or getattr(plant, "_lin_time_fix", False):
+        return plant
+    step = plant.step
+
+    def fixed(tau, dt):
+        plant._solver.it.startTime = plant.time
+        step(tau, dt)
+
+    plant.step = fixed
+    plant._lin_time_fix = True
+    return plant
+
+
 def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *, fmu: str | Path | None = None,
                     t_op: float = 0.0, plant_factory: Any = None) -> OperatingPoint:
     """Set up plant and FMU as the master does, and (optionally) run to ``t_op`` (Gauss-Seidel)."""
@@ -99,7 +122,7 @@ def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *
     sc = load_scenario(scenario, overrides)
     sim = CoSimulation(sc, fmu=fmu, plant_factory=plant_factory)
     tb = sim.table
-    plant = sim.plant_factory(sc.robot, sc.grasp, **dict(sc.plant))
+    plant = _time_consistent(sim.plant_factory(sc.robot, sc.grasp, **dict(sc.plant)))
     f = ControllerFMU(sim.fmu_file, sc.fmi_version, instance_name="linearize")
     u, y = np.zeros(tb.n_in), np.zeros(tb.n_out)
     refs = {c.target: SignalProfile(c.target, tb.size(c), sc.references.get(c.target, ())) for c in MASTER_TO_FMU}
@@ -140,6 +163,19 @@ def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *
     return OperatingPoint(sc, plant, f, tb, u, y, refs, t)
 
 
+def _energy_data(plant: Any) -> dict[str, Any] | None:
+    """Mass matrix, object inertia and contact stiffnesses of a plant_exudyn plant (for mode labels)."""
+    try:
+        o = plant.options
+        R = np.asarray(plant.measure()["object_R"], dtype=float)
+        I_body = np.asarray(o.object_inertia, dtype=float).reshape(3, 3)
+        return {"M": np.asarray(plant.mass_matrix(), dtype=float), "object_mass": float(plant.object_mass),
+                "object_inertia": R @ I_body @ R.T, "k": float(o.contact_stiffness),
+                "k_rot": float(getattr(o, "contact_rot_stiffness", 0.0))}
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return None
+
+
 def _selection(sc: Any) -> list[int]:
     task = int(np.ravel(sc.controller.get("task", [2]))[0])
     if task == 4:
@@ -147,10 +183,51 @@ def _selection(sc: Any) -> list[int]:
     return _SEL[task]
 
 
+#: Parameter groups for the mode labels: controller parameters and plant options.
+GROUPS = {
+    "object impedance": ("controller", ("Mo", "Bo", "Ko")),
+    "null-space joints": ("controller", ("Bj", "Kj", "Mj_diag")),
+    "squeeze": ("controller", ("kP", "kI")),
+    "contacts": ("plant", ("contact_stiffness", "contact_damping", "contact_rot_stiffness", "contact_rot_damping")),
+}
+
+
+def _group_overrides(sc: Any, plant: Any, params: tuple[str, tuple[str, ...]], rel: float) -> dict[str, Any]:
+    from fmu_controller.variables import VARIABLES, start_values
+    from fmu_controller.robot import load_robot
+
+    section, names = params
+    ov: dict[str, Any] = {}
+    if section == "plant":
+        for k in names:
+            v = getattr(plant.options, k, None)
+            if v is not None:
+                ov[f"plant.{k}"] = float(v) * (1 + rel)
+        return ov
+    robot = load_robot(sc.robot)
+    var = {v.name: v for v in VARIABLES}
+    for k in names:
+        if k not in var:
+            continue
+        if k == "Mj_diag" and int(np.ravel(sc.controller.get("Mj_mode", [0]))[0]) != 1:
+            continue
+        vals = np.array(sc.controller.get(k, start_values(var[k], robot)), dtype=float) * (1 + rel)
+        ov[f"controller.{k}"] = vals.reshape(6, 6).tolist() if vals.size == 36 else (
+            float(vals[0]) if vals.size == 1 and not var[k].shape else vals.tolist())
+    return ov
+
+
 def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None, *, fmu: str | Path | None = None,
-                       t_op: float = 0.0, plant_factory: Any = None, plant_kwargs: Mapping[str, Any] | None = None
-                       ) -> tuple[LoopModel, Any]:
+                       t_op: float = 0.0, plant_factory: Any = None, plant_kwargs: Mapping[str, Any] | None = None,
+                       label_modes: bool = False, rel: float = 0.05) -> tuple[LoopModel, Any]:
     """Linearize plant and FMU of a scenario at its initial state (or at ``t_op``).
+
+    Parameters
+    ----------
+    label_modes
+        Also linearize with each parameter group of :data:`GROUPS` scaled by ``1 + rel``
+        and label the modes by their sensitivity (:func:`cosim.stability.sensitivity_groups`);
+        four more linearizations.
 
     Returns
     -------
@@ -165,11 +242,30 @@ def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None
         finally:
             ctrl.free_states()
         lp: PlantLinearization = linearize_plant(op.plant, lc.tau0, **dict(plant_kwargs or {}))
+        energy = _energy_data(op.plant)
     finally:
         op.close()
     loop = LoopModel.connect(lp, lc, selection=[bool(v) for v in _selection(sc)],
                              contact_rows=int(op.table.robot.contact_rows))
     loop.info.update(scenario=sc.name, t_op=op.t, fmi_version=sc.fmi_version)
+    if energy is not None:
+        loop.info["energy"] = energy
+    if label_modes:
+        from .stability import sensitivity_groups
+
+        from .scenario import load_scenario
+        base_ov = dict(overrides or {})
+        from plant_exudyn import build_plant  # noqa: F401  (the options of the default plant)
+        probe = (plant_factory or build_plant)(sc.robot, sc.grasp, **dict(sc.plant))
+        perturbed = {}
+        for name, params in GROUPS.items():
+            ov = {**base_ov, **_group_overrides(sc, probe, params, rel)}
+            if len(ov) == len(base_ov):
+                continue
+            perturbed[name], _ = linearize_scenario(scenario, ov, fmu=fmu, t_op=t_op, plant_factory=plant_factory,
+                                                    plant_kwargs=plant_kwargs)
+        sensitivity_groups(loop, perturbed, rel)
+        del load_scenario
     return loop, sc
 
 
@@ -187,6 +283,8 @@ def add_linearize_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--fmu", type=Path, help="controller FMU file")
     p.add_argument("--t-op", type=float, default=0.0, help="linearize at this time of a Gauss-Seidel run [s] (default 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key (TOML value)")
+    p.add_argument("--no-labels", action="store_true",
+                   help="skip the parameter-sensitivity mode labels (4 fewer linearizations; geometric labels only)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     return p
 
@@ -202,11 +300,10 @@ def linearize_command(args: argparse.Namespace) -> int:
                 ov[f"simulation.{key}"] = val
         if args.t_op < 0:
             raise ScenarioError(f"--t-op must be >= 0, got {args.t_op}")
-        loop, sc = linearize_scenario(args.scenario, ov, fmu=args.fmu, t_op=args.t_op)
+        loop, sc = linearize_scenario(args.scenario, ov, fmu=args.fmu, t_op=args.t_op,
+                                      label_modes=not args.no_labels)
         H, order = sc.macro_step, sc.simulation["order"]
-        res = write_results(args.out, loop, H, order,
-                            meta={"scenario": sc.name, "t_op_s": loop.info["t_op"], "fmi_version": sc.fmi_version},
-                            plots=not args.no_plots)
+        res = write_results(args.out, loop, H, order, meta=_meta(loop, sc), plots=not args.no_plots)
     except ScenarioError as exc:
         print(f"cosim linearize: scenario error: {exc}", file=sys.stderr)
         return 1
@@ -219,6 +316,23 @@ def linearize_command(args: argparse.Namespace) -> int:
           f"{st['spectral_radius_at_macro_step']:.6f}; largest stable macro step ({order}): "
           f"{'none' if hmax is None else f'{hmax * 1e3:.4g} ms'}; results in {args.out}")
     return 0
+
+
+def _meta(loop: LoopModel, sc: Any) -> dict[str, Any]:
+    """Scenario and operating-point information written into poles.json / stability.json."""
+    xd = loop.plant.xdot0
+    n2 = xd.size // 2 if xd is not None else 0
+    return {
+        "scenario": sc.name,
+        "source": sc.source,
+        "t_op_s": loop.info["t_op"],
+        "fmi_version": sc.fmi_version,
+        "operating_point_max_acceleration": None if xd is None else float(np.max(np.abs(xd[n2:]))),
+        "operating_point_note": ("linearized at the scenario's initial state, which is in general not an equilibrium "
+                                 "(contacts unstressed, references not met): use --t-op to linearize later in the run"
+                                 if loop.info["t_op"] == 0.0 else "linearized on the Gauss-Seidel trajectory at t_op"),
+        "labels": "parameter sensitivity" if "groups" in loop.info else "geometric (eigenvector amplitudes)",
+    }
 
 
 def main_linearize(argv: Sequence[str] | None = None) -> int:

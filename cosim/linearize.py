@@ -243,6 +243,9 @@ class PlantLinearization:
         (``nan`` if not checked): the accuracy of the linearization.
     output_groups
         Output name -> slice into ``sys.outputs``.
+    xdot0
+        State rate at the operating point with ``tau0`` held (zero at an equilibrium), from
+        one step of ``delta``.
     """
 
     sys: ct.StateSpace
@@ -256,6 +259,7 @@ class PlantLinearization:
     delta: float
     eig_rel_change: float = float("nan")
     output_groups: dict[str, slice] = field(default_factory=dict)
+    xdot0: np.ndarray | None = None
 
 
 def _plant_fd(plant: Any, codec: StateCodec, s0: Any, x0: np.ndarray, u0: np.ndarray,
@@ -309,8 +313,8 @@ def _continuous_from_step(Phi: np.ndarray, Gam: np.ndarray, delta: float) -> tup
 def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: float | None = None,
                     eps_x: float = 1e-6, eps_u: float | None = None,
                     measurements: Mapping[str, str] | None = None,
-                    extra_outputs: Sequence[str] = ("object_position", "object_rotation",
-                                                    "contact_deflection", "contact_velocity"),
+                    extra_outputs: Sequence[str] = ("object_position", "object_rotation", "object_velocity",
+                                                    "object_omega", "contact_deflection", "contact_velocity"),
                     check: bool = True, name: str = "plant") -> PlantLinearization:
     """Linearize a plant at its current state and the torque ``tau0``.
 
@@ -388,6 +392,11 @@ def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: fl
         eps_u = 1e-4 * max(1.0, float(np.max(np.abs(u0))) if u0.size else 1.0)
     eu = np.full(u0.size, float(eps_u))
     Phi, Gam, C = _plant_fd(plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, True)
+    try:  # the state rate at the operating point (zero at an equilibrium)
+        plant.step(u0, delta)
+        xdot0 = (codec.to_vector(plant.get_state()) - x0) / delta
+    finally:
+        plant.set_state(s0)
 
     # drop components that neither move nor influence anything (time, held inputs, ...)
     n = x0.size
@@ -409,7 +418,8 @@ def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: fl
     sys = ct.ss(A, B, Ck, np.zeros((Ck.shape[0], u0.size)), inputs=labels("tau", u0.size),
                 outputs=out_names, states=[f"{name}.{s}" for s in snames], name=name)
     return PlantLinearization(sys=sys, x0=x0, u0=u0, y0=y0, state_names=snames, kept=kept, Phi=Pk,
-                              Gamma=Gk, delta=float(delta), eig_rel_change=rel, output_groups=groups)
+                              Gamma=Gk, delta=float(delta), eig_rel_change=rel, output_groups=groups,
+                              xdot0=xdot0[kept])
 
 
 def _eig_rel_change(e1: np.ndarray, e2: np.ndarray) -> float:

@@ -266,3 +266,25 @@ def test_linearize_command_writes_files(tmp_path):
     assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3  # the default 0.5 ms sits inside, 1 ms outside
     bad = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--set", "controller.nokey=1"])
     assert linearize_command(bad) == 1
+
+
+@pytest.fixture(scope="module")
+def paper_loop_settled():
+    """The paper experiment as specified, linearized at t = 0.5 s (object weight on the contacts)."""
+    pytest.importorskip("exudyn")
+    from cosim.linear_scenario import linearize_scenario
+    return linearize_scenario("paper-position-only", {"simulation.fmi_version": 2}, t_op=0.5, label_modes=True)
+
+
+def test_paper_object_poles_on_the_trajectory(paper_loop_settled):
+    loop, _ = paper_loop_settled
+    ms = modes(loop)
+    obj = np.array([complex(*e["s"]) for e in ms if e["label"] == "object impedance"])
+    analytic = np.roots([3.0, 30.0, 200.0])
+    assert obj.size == 6  # x, y, z: three pairs, identified by their sensitivity to Mo, Bo, Ko
+    for a in analytic:
+        assert np.sum(np.abs(obj - a) / abs(a) < 0.05) == 3
+    sq = [complex(*e["s"]) for e in ms if e["label"] == "squeeze"]
+    assert len(sq) == 2 and all(-70 < z.real < -50 for z in sq)  # ~ s^2 + kP d s + kP k (DESIGN.md sec. 5)
+    fast = [complex(*e["s"]) for e in ms if e["label"] == "null-space joints" and complex(*e["s"]).real < -1000]
+    assert fast  # the fast null-space damping modes Bj M^-1 (DESIGN.md sec. 6)
