@@ -418,3 +418,60 @@ def test_torque_clipping_warns_once():
         assert np.abs(inst["tau"]).max() <= 5.0
     warns = [m for st, _, m in inst.log if st == 1]
     assert len(warns) == 1 and "tau_max" in warns[0]
+
+
+def _pinv_reference(Jhat, b, z, smin, lmax):
+    """q_dd* of (21) from numpy's SVD with the documented regularisation and N = I - V_r V_r^T."""
+    U, s, Vt = np.linalg.svd(Jhat, full_matrices=False)
+    tol = 1e-9 * s.max()
+    inv = np.array([0 if v <= tol else (1 / v if v >= smin else v / (v * v + lmax**2 * (1 - (v / smin) ** 2)))
+                    for v in s])
+    Vr = Vt[s > tol]
+    return Vt.T @ (inv * (U.T @ b)) + z - Vr.T @ (Vr @ z), s
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("task", [1, 2, 3])
+def test_gram_and_svd_paths_agree(robot, task):
+    """Well-conditioned J_hat: the Cholesky (Gram) path and the SVD path give the same q_dd*."""
+    rng = np.random.default_rng(40 + task)
+    inst = Instance(robot, task=task, pinv_sigma_min=1e-9)
+    setup_state(inst, robot, rng)
+    assert inst.step() == MODEL_OK
+    assert inst.debug("path")[0] == 1.0
+    s = np.linalg.svd(inst.debug("Jhat").reshape(inst["jhat_rows"][0], -1), compute_uv=False)
+    assert inst["jhat_sigma_min"][0] == pytest.approx(s.min(), rel=1e-7)
+    assert inst["jhat_cond"][0] == pytest.approx(s.max() / s.min(), rel=1e-7)
+    qdd_gram = inst["qdd_cmd"].copy()
+    inst["pinv_sigma_min"] = 0.9 * s.min()  # Gram path refused (margin 2), SVD path undamped
+    assert inst.step() == MODEL_OK
+    assert inst.debug("path")[0] == 0.0
+    np.testing.assert_allclose(inst["qdd_cmd"], qdd_gram, rtol=1e-9, atol=1e-9 * np.abs(qdd_gram).max())
+    assert inst["jhat_sigma_min"][0] == pytest.approx(s.min(), rel=1e-10)
+
+
+@pytest.mark.parametrize("sigma_min", [1e-9, 10.0])
+def test_warm_started_trajectory_matches_reference(sigma_min):
+    """Along a smooth motion (warm starts of the eigen/SVD iterations every step) every
+    q_dd* and diagnostic matches numpy.  sigma_min = 10 damps every singular value and forces
+    the warm-started SVD path; 1e-9 keeps the Gram path."""
+    robot = "two_arm_humanoid"
+    inst = Instance(robot, task=2, pinv_sigma_min=sigma_min, pinv_lambda_max=20.0)
+    rng = np.random.default_rng(3)
+    q0 = start_pose(robot)
+    inst["q"] = q0
+    assert inst.init() == MODEL_OK
+    inst["f"] = rng.normal(scale=2, size=12)
+    phase = rng.uniform(0, 6, 14)
+    h = 1e-3
+    for k in range(300):
+        t = k * h
+        inst["q"] = q0 + 0.3 * np.sin(2.0 * t + phase)
+        inst["qd"] = 0.6 * np.cos(2.0 * t + phase)
+        assert inst.step(t, h) == MODEL_OK
+        assert inst.debug("path")[0] == (1.0 if sigma_min < 1 else 0.0)
+        Jhat = inst.debug("Jhat").reshape(9, 14)
+        ref, s = _pinv_reference(Jhat, inst.debug("bhat"), inst.debug("qdd_ns"), sigma_min, 20.0)
+        np.testing.assert_allclose(inst["qdd_cmd"], ref, rtol=1e-8, atol=1e-8 * np.abs(ref).max())
+        assert inst["jhat_sigma_min"][0] == pytest.approx(s.min(), rel=1e-7)
+        assert inst["jhat_cond"][0] == pytest.approx(s.max() / s.min(), rel=1e-7)

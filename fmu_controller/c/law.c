@@ -490,6 +490,170 @@ static int pinv_apply(int m, int n, const double *Ut, const double *s, const dou
     return rank;
 }
 
+/* ---- joint-space inertia: tree-sparse factorization ------------------------------------ */
+
+/* M = L^T L without fill-in for a kinematic tree whose joints are numbered parents first
+ * (Featherstone, Rigid Body Dynamics Algorithms, sec. 6.5): L[k][i] != 0 only for i an
+ * ancestor of k.  For two 7-joint arms this is two dense 7x7 problems instead of one
+ * 14x14.  Returns -1 if M is not (numerically) positive definite, -2 if the numbering is
+ * not parents-first (the caller then uses the dense Cholesky). */
+static int tree_ltl(int n, double *H) {
+    double dmax = 0.0;
+    for (int k = 0; k < n; k++) {
+        if (robot_joints[k].parent >= k) return -2;
+        if (H[k * n + k] > dmax) dmax = H[k * n + k];
+    }
+    double tol = 1e-14 * dmax;
+    for (int k = n - 1; k >= 0; k--) {
+        double d = H[k * n + k];
+        if (!(d > tol) || !isfinite(d)) return -1;
+        d = sqrt(d);
+        H[k * n + k] = d;
+        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) H[k * n + i] /= d;
+        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent)
+            for (int j = i; j >= 0; j = robot_joints[j].parent) H[i * n + j] -= H[k * n + i] * H[k * n + j];
+    }
+    return 0;
+}
+
+/* solve L^T L x = b in place (L from tree_ltl) */
+static void tree_ltl_solve(int n, const double *L, double *x) {
+    for (int k = n - 1; k >= 0; k--) {
+        x[k] /= L[k * n + k];
+        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) x[i] -= L[k * n + i] * x[k];
+    }
+    for (int k = 0; k < n; k++) {
+        double acc = x[k];
+        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) acc -= L[k * n + i] * x[i];
+        x[k] = acc / L[k * n + k];
+    }
+}
+
+/* G^T G in closed form: per contact [[I, -S], [S, -S S (+ I for hands)]], S = skew(r_i) */
+static void grasp_gram(int rigid, int nc, const double *r, double *A) {
+    memset(A, 0, 36 * sizeof(double));
+    for (int i = 0; i < nc; i++) {
+        const double *ri = r + 3 * i;
+        double S[9], rr = dot3(ri, ri);
+        skew(ri, S);
+        for (int a = 0; a < 3; a++) {
+            A[6 * a + a] += 1.0;
+            A[6 * (3 + a) + 3 + a] += rr + (rigid ? 1.0 : 0.0);
+            for (int b = 0; b < 3; b++) {
+                A[6 * a + 3 + b] -= S[3 * a + b];
+                A[6 * (3 + a) + b] += S[3 * a + b];
+                A[6 * (3 + a) + 3 + b] -= ri[a] * ri[b];
+            }
+        }
+    }
+}
+
+/* ---- fast path: J_hat of full row rank, well conditioned ------------------------------ */
+
+/* Extreme eigenvalues of the symmetric m x m matrix C: Householder tridiagonalisation
+ * (no eigenvectors), then bisection on Sturm sequence counts to 1e-12 relative.  A fixed
+ * ~(4/3 m^3 + 80 * 4m) flops, no iteration that could stall, no warm start needed. */
+static int sturm_count(int m, const double *d, const double *e, double x) {
+    int c = 0;
+    double q = d[0] - x;
+    if (q < 0.0) c++;
+    for (int i = 1; i < m; i++) {
+        if (q == 0.0) q = 1e-300;
+        q = d[i] - x - e[i - 1] * e[i - 1] / q;
+        if (q < 0.0) c++;
+    }
+    return c;
+}
+
+static double bisect_eig(int m, const double *d, const double *e, double lo, double hi, int k) {
+    /* the (k+1)-th smallest eigenvalue in [lo, hi], to 1e-12 relative (or 1e-300) */
+    for (int it = 0; it < 200; it++) {
+        double mid = 0.5 * (lo + hi);
+        if (!(mid > lo && mid < hi)) break;
+        if (hi - lo <= 1e-12 * fmax(fabs(lo), fabs(hi))) break;
+        if (sturm_count(m, d, e, mid) > k) hi = mid;
+        else lo = mid;
+    }
+    return 0.5 * (lo + hi);
+}
+
+static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
+    double A[NX * NX], d[NX], e[NX], v[NX], pv[NX];
+    memcpy(A, C, (size_t)m * m * sizeof(double));
+    for (int k = 0; k + 2 < m; k++) {
+        double nx = 0.0;
+        for (int i = k + 1; i < m; i++) nx += A[i * m + k] * A[i * m + k];
+        nx = sqrt(nx);
+        double x0 = A[(k + 1) * m + k];
+        double alpha = (x0 > 0.0) ? -nx : nx;
+        for (int i = k + 1; i < m; i++) v[i] = A[i * m + k];
+        v[k + 1] -= alpha;
+        double nv = 0.0;
+        for (int i = k + 1; i < m; i++) nv += v[i] * v[i];
+        d[k] = A[k * m + k];
+        if (nv <= 0.0 || nx == 0.0) { e[k] = x0; continue; } /* column already reduced */
+        nv = 1.0 / sqrt(nv);
+        for (int i = k + 1; i < m; i++) v[i] *= nv;
+        e[k] = alpha;
+        /* A22 <- H A22 H = A22 - 2 v q^T - 2 q v^T, q = p - (v.p) v, p = A22 v */
+        double vp = 0.0;
+        for (int i = k + 1; i < m; i++) {
+            double acc = 0.0;
+            for (int j = k + 1; j < m; j++) acc += A[i * m + j] * v[j];
+            pv[i] = acc;
+            vp += v[i] * acc;
+        }
+        for (int i = k + 1; i < m; i++) pv[i] -= vp * v[i];
+        for (int i = k + 1; i < m; i++)
+            for (int j = k + 1; j < m; j++) A[i * m + j] -= 2.0 * (v[i] * pv[j] + pv[i] * v[j]);
+    }
+    if (m >= 2) {
+        d[m - 2] = A[(m - 2) * m + m - 2];
+        e[m - 2] = A[(m - 1) * m + m - 2];
+    }
+    d[m - 1] = A[(m - 1) * m + m - 1];
+    /* brackets: Gershgorin bounds, and min/max of the diagonal (Rayleigh quotients) */
+    double lo = d[0], hi = d[0], dmin = d[0], dmax = d[0];
+    for (int i = 0; i < m; i++) {
+        double r = (i > 0 ? fabs(e[i - 1]) : 0.0) + (i + 1 < m ? fabs(e[i]) : 0.0);
+        lo = fmin(lo, d[i] - r);
+        hi = fmax(hi, d[i] + r);
+        dmin = fmin(dmin, d[i]);
+        dmax = fmax(dmax, d[i]);
+    }
+    double pad = 1e-14 * fmax(fabs(lo), fabs(hi)) + 1e-300;
+    *lmin = bisect_eig(m, d, e, fmax(lo, 0.0) - pad, dmin + pad, 0); /* C is PSD */
+    *lmax = bisect_eig(m, d, e, dmax - pad, hi + pad, m - 1);
+}
+
+/* qdd = z + J^+ (b - J z) with J^+ = J^T (J J^T)^-1, the exact pseudoinverse and the exact
+ * projector N = I - J^+ J for a J_hat of full row rank.  Used only when sigma_min >=
+ * LAW_GRAM_MARGIN pinv_sigma_min (no damping would apply) and sigma_min >= LAW_GRAM_RCOND
+ * sigma_max (the squared condition of J J^T stays harmless); returns -1 otherwise. */
+static int gram_solve(int m, int n, LawWork *w, double sigma_min, double *qdd, double *smax, double *smin) {
+    double C[NX * NX], L[NX * NX], t[NX];
+    if (m > n || m < 1) return -1;
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j <= i; j++)
+            C[i * m + j] = C[j * m + i] = dotn(n, w->Jhat + (size_t)i * n, w->Jhat + (size_t)j * n);
+    memcpy(L, C, (size_t)m * m * sizeof(double));
+    if (la_cholesky(m, L) != 0) return -1;
+    double lmax, lmin;
+    sym_extremes(m, C, &lmax, &lmin);
+    if (!(lmin > 0.0) || !(lmax > 0.0)) return -1;
+    *smax = sqrt(lmax);
+    *smin = sqrt(lmin);
+    if (*smin < LAW_GRAM_MARGIN * sigma_min || *smin < LAW_GRAM_RCOND * *smax) return -1;
+    for (int i = 0; i < m; i++) t[i] = w->bhat[i] - dotn(n, w->Jhat + (size_t)i * n, w->qdd_ns);
+    la_cholesky_solve(m, L, t);
+    for (int j = 0; j < n; j++) qdd[j] = w->qdd_ns[j];
+    for (int i = 0; i < m; i++) {
+        const double *ji = w->Jhat + (size_t)i * n;
+        for (int j = 0; j < n; j++) qdd[j] += ji[j] * t[i];
+    }
+    return 0;
+}
+
 /* ---- the law ------------------------------------------------------------------------ */
 
 static int all_finite(int n, const double *x) {
@@ -513,7 +677,7 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     /* y_dot = G^+ J q_dot = (G^T G)^-1 G^T x_dot   (19) */
     double xd[NX], GtG[36], yd[6];
     la_matvec(NX, NQ, in->J, in->qd, xd);
-    la_matmul_tn(6, NX, 6, w->G, w->G, GtG);
+    grasp_gram(rigid, NC, &w->r[0][0], GtG);
     la_matvec_t(NX, 6, w->G, xd, yd);
     if (la_cholesky(6, GtG) != 0) return LAW_ERR_GRASP;
     la_cholesky_solve(6, GtG, yd);
@@ -599,8 +763,17 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
         la_matvec(NX, 6, w->G, ys, t);
         for (int i = 0; i < NX; i++) t[i] += w->h[i] - in->Jdqd[i];
         la_matvec(rows, NX, w->E, t, w->bhat);
-        if (out->E_explicit && P->task == 1) memcpy(w->Jhat, in->J, sizeof(double) * NX * NQ);
-        else la_matmul(rows, NX, NQ, w->E, in->J, w->Jhat);
+        /* J_hat = E J, skipping the zeros of E (the explicit forms are sparse) */
+        memset(w->Jhat, 0, sizeof(double) * (size_t)rows * NQ);
+        for (int i = 0; i < rows; i++) {
+            double *ji = w->Jhat + (size_t)i * NQ;
+            for (int k = 0; k < NX; k++) {
+                double e = w->E[i * NX + k];
+                if (e == 0.0) continue;
+                const double *jk = in->J + (size_t)k * NQ;
+                for (int j = 0; j < NQ; j++) ji[j] += e * jk[j];
+            }
+        }
     }
 
     /* tau_f = -J^T f   (17);  qdd_ns* = Mj^-1 (tau_f - Bj qd - Kj (q - q_ref))   (22) */
@@ -615,19 +788,33 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     } else {
         double L[NQ * NQ];
         memcpy(L, in->M, sizeof L);
-        if (la_cholesky(NQ, L) != 0) return LAW_ERR_M;
-        la_cholesky_solve(NQ, L, w->qdd_ns);
+        int rc = tree_ltl(NQ, L);
+        if (rc == -2) { /* joints not numbered parents-first: dense Cholesky */
+            memcpy(L, in->M, sizeof L);
+            if (la_cholesky(NQ, L) != 0) return LAW_ERR_M;
+            la_cholesky_solve(NQ, L, w->qdd_ns);
+        } else if (rc != 0) {
+            return LAW_ERR_M;
+        } else {
+            tree_ltl_solve(NQ, L, w->qdd_ns);
+        }
     }
 
-    /* SVD of J_hat (warm start from the last step when the row count is unchanged) */
-    int warm = (w->svd_rows == rows);
-    if (warm && (++w->svd_count & 255) == 0) warm = 2; /* re-orthonormalise V now and then */
-    w->svd_sweeps = law_svd_rows(rows, NQ, w->Jhat, w->Ut, w->s, w->V, warm);
-    w->svd_rows = rows;
-    double smax, smin;
-    out->jhat_rank = pinv_apply(rows, NQ, w->Ut, w->s, w->V, w->bhat, w->qdd_ns,
-                                P->pinv_sigma_min, P->pinv_lambda_max, out->qdd_cmd, out->tau, &smax, &smin);
-    for (int i = 0; i < NQ; i++) out->qdd_cmd[i] += out->tau[i]; /* tau held N qdd_ns */
+    /* q_dd* = J_hat^+ b_hat + N q_dd_ns*   (21): Gram path when well conditioned, else SVD */
+    double smax = 0.0, smin = 0.0;
+    w->path = 0;
+    if (gram_solve(rows, NQ, w, P->pinv_sigma_min, out->qdd_cmd, &smax, &smin) == 0) {
+        w->path = 1;
+        out->jhat_rank = rows;
+    } else {
+        int warm = (w->svd_rows == rows);
+        if (warm && (++w->svd_count & 255) == 0) warm = 2; /* re-orthonormalise V now and then */
+        w->svd_sweeps = law_svd_rows(rows, NQ, w->Jhat, w->Ut, w->s, w->V, warm);
+        w->svd_rows = rows;
+        out->jhat_rank = pinv_apply(rows, NQ, w->Ut, w->s, w->V, w->bhat, w->qdd_ns,
+                                    P->pinv_sigma_min, P->pinv_lambda_max, out->qdd_cmd, out->tau, &smax, &smin);
+        for (int i = 0; i < NQ; i++) out->qdd_cmd[i] += out->tau[i]; /* tau held N qdd_ns */
+    }
     out->jhat_rows = rows;
     out->jhat_sigma_min = smin;
     out->jhat_cond = (smin > 0.0) ? smax / smin : INFINITY;

@@ -35,6 +35,14 @@
  *   the object task, also near a singularity where the damped inverse only
  *   approximately meets the object task.  (I - J_hat^+ J_hat with the damped inverse
  *   would not be idempotent there; not used.)
+ * - Fast path (the usual case): if J_hat J_hat^T has a Cholesky factor and its extreme
+ *   eigenvalues (Householder tridiagonalisation + Sturm bisection to 1e-12 relative,
+ *   fixed cost) give sigma_min >= LAW_GRAM_MARGIN * pinv_sigma_min and
+ *   sigma_min >= LAW_GRAM_RCOND * sigma_max, then no singular value would be damped and
+ *   the SVD formulas above reduce exactly to J_hat^+ = J_hat^T (J_hat J_hat^T)^-1 and
+ *   N = I - J_hat^+ J_hat; q_dd* = z + J_hat^+ (b - J_hat z) with z = q_dd_ns* then needs
+ *   one Cholesky solve.  Otherwise the SVD path runs (its V warm start survives).  Both
+ *   paths give the same q_dd* where both apply (tested).
  * - jhat_rank: number of s > 1e-9 s_max; jhat_cond = s_max / s_min (inf when s_min = 0).
  */
 #ifndef LAW_H
@@ -48,6 +56,8 @@
 #define LAW_NPAIRS (ROBOT_NPAIRS > 0 ? ROBOT_NPAIRS : 1)
 #define LAW_RANK_RTOL 1e-9
 #define LAW_SVD_TOL 1e-6 /* stop Jacobi after a sweep with all |cos| below this */
+#define LAW_GRAM_MARGIN 2.0 /* Gram path only if sigma_min >= this * pinv_sigma_min      */
+#define LAW_GRAM_RCOND 1e-3 /* ... and sigma_min >= this * sigma_max                     */
 
 /* return codes of law_step */
 enum {
@@ -114,6 +124,7 @@ typedef struct {
     int svd_rows;                          /* rows of the warm start in V (0: none)   */
     int svd_sweeps;                        /* Jacobi sweeps used in the last step     */
     unsigned svd_count;                    /* warm starts since V was re-orthonormalised */
+    int path;                              /* last step: 1 Gram (Cholesky) path, 0 SVD path */
 } LawWork;
 
 /* ---- building blocks (all pure) ----------------------------------------------------- */

@@ -304,6 +304,10 @@ int model_debug_array(const Model *m, const char *name, double *out, int cap) {
     if (!strcmp(name, "offset_p")) return put(&m->offset_p[0][0], 3 * ROBOT_NC, out, cap);
     if (!strcmp(name, "offset_R")) return put(&m->offset_R[0][0], 9 * ROBOT_NC, out, cap);
     if (!strcmp(name, "f_int_integral")) return put(m->f_int_integral, ROBOT_NPAIRS, out, cap);
+    if (!strcmp(name, "path")) {
+        double s = w->path;
+        return put(&s, 1, out, cap);
+    }
     if (!strcmp(name, "svd_sweeps")) {
         double s = w->svd_sweeps;
         return put(&s, 1, out, cap);

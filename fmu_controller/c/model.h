@@ -58,7 +58,7 @@ void model_set_logger(Model *m, ModelLogger logger, void *env);
 /* Copy an internal array of the last evaluation into out (at most cap values) and
  * return its length, or -1 for an unknown name.  Names: "J", "Jdqd", "M", "c", "Rc", "pc",
  * "G", "h", "E", "Jhat", "bhat", "ydd_cmd", "qdd_ns", "Ut" (rows x nq, right singular vectors of J_hat), "s", "R_O", "p_O", "r",
- * "offset_p", "offset_R", "f_int_integral", "svd_sweeps". */
+ * "offset_p", "offset_R", "f_int_integral", "svd_sweeps", "path" (1 Gram, 0 SVD). */
 int model_debug_array(const Model *m, const char *name, double *out, int cap);
 
 #endif
