@@ -9,7 +9,9 @@ the FMU are collected in :attr:`Driver.messages`.
 from __future__ import annotations
 
 import ctypes
+import os
 import re
+import shutil
 import tempfile
 from functools import lru_cache
 from pathlib import Path
@@ -22,9 +24,24 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
 
+from fmu_controller.build import OVERLAY_ENV, _c_files
 from fmu_controller.package import available_robots, build_fmu
 
 _TMP = Path(tempfile.mkdtemp(prefix="fmus_"))
+
+
+def _snapshot_c_sources() -> None:
+    """Build every FMU of the session from one snapshot of ``c/`` (through the build's
+    overlay mechanism), so that FMI 2 and FMI 3 binaries compared with each other come from
+    the same sources even while the C files are being edited."""
+    snap = _TMP / "c_snapshot"
+    snap.mkdir()
+    for name, f in _c_files().items():
+        shutil.copy2(f, snap / name)
+    os.environ[OVERLAY_ENV] = str(snap)
+
+
+_snapshot_c_sources()
 
 #: Robots whose URDF exists (the test matrix).
 ROBOTS = available_robots()

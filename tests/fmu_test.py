@@ -186,11 +186,11 @@ def test_sources_rebuild_on_their_own(version, tmp_path):
 def test_cli_builds_fmus_and_reports_bad_robot(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(REPO))
     robot = ROBOTS[0]
-    res = subprocess.run([sys.executable, "-m", "fmu_controller", "build", "--out", str(tmp_path), "--robot", robot],
-                         capture_output=True, text=True, env=env, cwd=tmp_path)
+    res = subprocess.run([sys.executable, "-m", "fmu_controller", "build", "--out", str(tmp_path), "--robot", robot,
+                          "--fmi", "3"], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     paths = res.stdout.split()
-    assert paths == [str(tmp_path / f"{robot}_fmi2.fmu"), str(tmp_path / f"{robot}_fmi3.fmu")]
+    assert paths == [str(tmp_path / f"{robot}_fmi3.fmu")]
     assert all(Path(p).is_file() for p in paths)
     bad = subprocess.run([sys.executable, "-m", "fmu_controller", "build", "--out", str(tmp_path), "--robot", "no_such_robot"],
                          capture_output=True, text=True, env=env, cwd=tmp_path)
@@ -216,11 +216,14 @@ def test_fmu_path_builds_once_into_cache(tmp_path, monkeypatch):
 def test_fmu_path_prefers_current_prebuilt(tmp_path, monkeypatch):
     robot = ROBOTS[0]
     prebuilt = tmp_path / "fmus"
-    build_fmu(robot, 2, prebuilt)  # fresh: the session's FMUs may predate edits of the C sources
+    prebuilt.mkdir()
+    shutil.copy(built_fmu(robot, 2), prebuilt)  # built this session from the current (snapshot) sources
     monkeypatch.setattr("fmu_controller.package.FMUS_DIR", prebuilt)
     monkeypatch.setenv("FMU_CONTROLLER_CACHE", str(tmp_path / "cache"))
-    assert fmu_path(robot, 2) == prebuilt / f"{robot}_fmi2.fmu"
-    # a stale prebuilt FMU (built from other sources) is not used
+    builds = []
+    monkeypatch.setattr("fmu_controller.package.build_fmu", lambda *a: builds.append(a) or tmp_path / "new.fmu")
+    assert fmu_path(robot, 2) == prebuilt / f"{robot}_fmi2.fmu" and builds == []
+    # a stale prebuilt FMU (built from other sources) is not used: a new one is built into the cache
     stale = prebuilt / f"{robot}_fmi2.fmu"
     good = tmp_path / "good.fmu"
     shutil.move(stale, good)
@@ -228,8 +231,8 @@ def test_fmu_path_prefers_current_prebuilt(tmp_path, monkeypatch):
         for item in src.infolist():
             data = src.read(item)
             dst.writestr(item, b"0" * 64 + b"\n" if item.filename == "resources/build_info.txt" else data)
-    p = fmu_path(robot, 2)
-    assert p != stale and (tmp_path / "cache") in p.parents
+    assert fmu_path(robot, 2) == tmp_path / "new.fmu"
+    assert len(builds) == 1 and (tmp_path / "cache") in Path(builds[0][2]).parents
 
 
 def test_concurrent_builds_of_the_same_fmu(tmp_path):
@@ -241,3 +244,13 @@ def test_concurrent_builds_of_the_same_fmu(tmp_path):
         paths = list(ex.map(build_fmu, [robot] * 2, [2] * 2, [tmp_path] * 2))
     assert len(set(paths)) == 1 and validate_fmu(str(paths[0])) == []
     assert sorted(p.name for p in tmp_path.iterdir()) == [f"{robot}_fmi2.fmu"]
+
+
+def test_cli_default_builds_every_shipped_robot_for_fmi2_and_fmi3(tmp_path, monkeypatch, capsys):
+    import fmu_controller.__main__ as cli
+
+    calls = []
+    monkeypatch.setattr(cli, "build_fmu", lambda r, v, out: calls.append((r, v)) or Path(out) / f"{r}_fmi{v}.fmu")
+    assert cli.main(["build", "--out", str(tmp_path)]) == 0
+    assert calls == [(r, v) for r in ROBOTS for v in (2, 3)]
+    assert capsys.readouterr().out.split() == [str(tmp_path / f"{r}_fmi{v}.fmu") for r, v in calls]
