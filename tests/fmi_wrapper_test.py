@@ -352,7 +352,7 @@ _ABUSE = textwrap.dedent(r"""
     import numpy as np
     from fmu_helpers import Driver, ROBOTS, start_pose, unzipped
     version = int(sys.argv[1])
-    d = Driver(ROBOTS[0], version)
+    d = Driver(ROBOTS[0], version, unzipdir=sys.argv[2])  # the session's FMU, not rebuilt here
     dll, c = d.fmu.dll, d.fmu.component
     p = "fmi%d" % version
     res = {}
@@ -397,8 +397,8 @@ def test_null_and_garbage_arguments_do_not_crash(version, tmp_path):
     script.write_text(_ABUSE)
     tests = Path(__file__).resolve().parent
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tests), str(tests.parent)]))
-    res = subprocess.run([sys.executable, str(script), str(version)], capture_output=True, text=True, env=env,
-                         timeout=120)
+    res = subprocess.run([sys.executable, str(script), str(version), str(unzipped(ROBOT, version))],
+                         capture_output=True, text=True, env=env, timeout=120)
     assert res.returncode == 0, f"crashed or failed (rc {res.returncode}):\n{res.stderr[-2000:]}"
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["ok"]

@@ -69,6 +69,11 @@ def start_pose(robot: str, nq: int) -> np.ndarray:
     return q
 
 
+@lru_cache(maxsize=None)
+def _description(unzipdir: str):
+    return read_model_description(unzipdir)
+
+
 class Driver:
     """One FMU instance driven through fmpy's low-level API."""
 
@@ -76,7 +81,7 @@ class Driver:
                  instance_name: str = "ctl"):
         self.robot, self.version = robot, fmi_version
         self.unzipdir = unzipdir or unzipped(robot, fmi_version)
-        md = read_model_description(self.unzipdir)
+        md = _description(str(self.unzipdir))
         self.md = md
         self.vars: dict[str, tuple[str, list[int], int]] = {}  # base name -> (type, vrs, elements)
         for v in md.modelVariables:
