@@ -472,12 +472,21 @@ def _clean(o: Any) -> Any:
     return o
 
 
-def damping_sweep(loop: LoopModel, Hs: Sequence[float], order: str = "gauss-seidel") -> dict[str, list]:
-    """Smallest damping ratio per mode label at each ``H`` (continuous equivalents)."""
+def damping_sweep(loop: LoopModel, Hs: Sequence[float], order: str = "gauss-seidel",
+                  slow: float = 2.0) -> dict[str, list]:
+    """Smallest damping ratio per mode label at each ``H`` (continuous equivalents ``log(z)/H``).
+
+    Left out: modes slower than ``slow`` (rad/s; the null-space drifts, whose eigenvalues are
+    ill-conditioned clusters near 0 and do not depend on H) and modes already unstable in the
+    continuous loop: the sweep shows what the macro step does to the others.
+    """
+    sc = np.linalg.eigvals(closed_loop_matrix(loop))
+    bad = sc[sc.real >= 0]
     res: dict[str, list] = {}
     for j, H in enumerate(Hs):
         for e in modes(loop, H, order):
-            if e["damping_ratio"] is None:
+            s = complex(*e["s"])
+            if e["damping_ratio"] is None or abs(s) < slow or (bad.size and np.min(np.abs(bad - s)) < 0.05 * abs(s) + 0.1):
                 continue
             key = e["label"]
             res.setdefault(key, [None] * len(Hs))
@@ -537,6 +546,7 @@ def plot_damping_vs_H(path: Path, Hs: Sequence[float], sweep: dict[str, list], s
         ax[0].semilogx(np.asarray(Hs) * 1e3, y, ".-", label=k)
     ax[0].axhline(0.0, color="k", lw=0.5)
     ax[0].set_ylabel("smallest damping ratio")
+    ax[0].set_title("not shown: modes slower than 2 rad/s and modes unstable in the continuous loop", fontsize=9)
     ax[0].set_ylim(-1.05, 1.05)
     ax[0].legend(fontsize=7)
     Hsw = np.asarray(stab["sweep_H_s"]) * 1e3
