@@ -254,3 +254,27 @@ def test_cli_default_builds_every_shipped_robot_for_fmi2_and_fmi3(tmp_path, monk
     assert cli.main(["build", "--out", str(tmp_path)]) == 0
     assert calls == [(r, v) for r in ROBOTS for v in (2, 3)]
     assert capsys.readouterr().out.split() == [str(tmp_path / f"{r}_fmi{v}.fmu") for r, v in calls]
+
+
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy's source build needs cmake")
+def test_fmpy_builds_fmi3_binary_from_build_description(tmp_path):
+    """fmpy's own source-FMU builder (cmake, reads buildDescription.xml) rebuilds a working binary."""
+    from fmpy.build import build_platform_binary
+
+    robot = ROBOTS[0]
+    d = tmp_path / "fmu"
+    with zipfile.ZipFile(built_fmu(robot, 3)) as zf:
+        zf.extractall(d)
+    folder, ext = platform_folder(3)
+    lib = d / "binaries" / folder / f"{model_identifier(robot, 3)}{ext}"
+    lib.unlink()
+    (tmp_path / "build").mkdir()
+    build_platform_binary(str(d), build_dir=str(tmp_path / "build"))
+    assert lib.is_file()
+    model = load_robot(robot)
+    q0 = start_pose(robot, model.nq)
+    drv = Driver(robot, 3, unzipdir=str(d))
+    drv.init({"q": q0})
+    drv.step(0.0005)
+    assert np.all(np.isfinite(drv.get("tau"))) and np.any(drv.get("tau") != 0)
+    drv.free()
