@@ -493,3 +493,23 @@ def test_do_step_makes_no_heap_allocation_and_links_only_libc_libm(tmp_path):
     n_alloc, bad = map(int, res.stdout.split())
     assert bad == 0, res.stderr
     assert n_alloc == 0
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_only_fmi_functions_are_exported(version):
+    import shutil
+
+    from fmpy import read_model_description
+
+    from fmu_controller.package import platform_folder
+
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("needs nm")
+    unz = unzipped(ROBOT, version)
+    folder, ext = platform_folder(version)
+    lib = Path(unz) / "binaries" / folder / (read_model_description(unz).coSimulation.modelIdentifier + ext)
+    out = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True).stdout
+    syms = [line.split()[-1] for line in out.splitlines() if line.strip()]
+    assert syms and all(s.startswith(f"fmi{version}") for s in syms), [s for s in syms if not s.startswith("fmi")]
+    assert {f"fmi{version}DoStep", f"fmi{version}FreeInstance"} <= set(syms)
