@@ -30,7 +30,8 @@ _SEL = {1: [1] * 6, 2: [1, 1, 1, 0, 0, 0], 3: [0, 0, 0, 1, 1, 1]}
 class FmuController:
     """:class:`cosim.linearize.SampledController` over a :class:`cosim.fmu_io.ControllerFMU`.
 
-    FMU state save/restore with fmpy's ``getFMUstate`` / ``setFMUstate``.
+    FMU state save/restore with fmpy's ``getFMUstate`` / ``setFMUstate`` (FMI 2) or
+    ``getFMUState`` / ``setFMUState`` (FMI 3).
     """
 
     def __init__(self, fmu: Any, inputs: Mapping[str, np.ndarray], outputs: Sequence[str]) -> None:
@@ -39,6 +40,10 @@ class FmuController:
         self.inputs = {k: v.size for k, v in self._u.items()}
         self.outputs = {k: fmu.size(k) for k in outputs}
         self._states: list[Any] = []
+        f = fmu.fmu  # fmpy: getFMUstate (FMI 2) / getFMUState (FMI 3)
+        self._get = getattr(f, "getFMUstate", None) or f.getFMUState
+        self._set = getattr(f, "setFMUstate", None) or f.setFMUState
+        self._free = getattr(f, "freeFMUstate", None) or f.freeFMUState
 
     def set_input(self, name: str, values: np.ndarray) -> None:
         v = np.asarray(values, dtype=float).ravel()
@@ -55,19 +60,19 @@ class FmuController:
         self.fmu.do_step(t, h)
 
     def get_state(self) -> Any:
-        s = self.fmu.fmu.getFMUstate()
+        s = self._get()
         self._states.append(s)
         return (s, {k: v.copy() for k, v in self._u.items()})
 
     def set_state(self, token: Any) -> None:
         s, u = token
-        self.fmu.fmu.setFMUstate(s)
+        self._set(s)
         self._u = {k: v.copy() for k, v in u.items()}
 
     def free_states(self) -> None:
         for s in self._states:
             try:
-                self.fmu.fmu.freeFMUstate(s)
+                self._free(s)
             except Exception:  # noqa: BLE001
                 pass
         self._states.clear()

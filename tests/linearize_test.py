@@ -152,3 +152,20 @@ def test_fmu_linearization_gain_and_integral(fmu_op):
     # z' = f_int_ref - f_int: unit gain on the reference
     assert a.Ez[0, sl.start] == pytest.approx(1.0)
     ctrl.free_states()
+
+
+def test_fmi2_and_fmi3_linearizations_agree():
+    from cosim.linear_scenario import FmuController, operating_point
+    D = {}
+    for v in (2, 3):
+        try:
+            op = operating_point("paper-position-only", {"simulation.fmi_version": v})
+        except Exception as exc:  # pragma: no cover - FMU not buildable here
+            pytest.skip(f"FMI {v} FMU not available: {exc}")
+        try:
+            ctrl = FmuController(op.fmu, op.inputs(), ["tau", "f_int"])
+            D[v] = linearize_controller(ctrl, 0.0, op.scenario.macro_step).D
+            ctrl.free_states()
+        finally:
+            op.close()
+    assert np.allclose(D[2], D[3], rtol=0, atol=1e-9 * np.abs(D[2]).max())
