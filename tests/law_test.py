@@ -90,7 +90,7 @@ def test_annihilator_properties(robot, task, mask, method):
 
 
 def test_three_finger_explicit_matches_paper_form():
-    """With r1 x r2 != 0 the explicit E is eq. (13) literally (alpha, beta, gamma of (12))."""
+    """With r1 x r2 != 0 the explicit E is eq. (13) (alpha, beta, gamma of (12)), rows normalised."""
     lib = _lib("three_finger_hand")
     rng = np.random.default_rng(3)
     r = rng.normal(size=(3, 3))
@@ -108,6 +108,7 @@ def test_three_finger_explicit_matches_paper_form():
         np.hstack([a * I3 - g * sk(r[1]), b * I3 + g * sk(r[0]), -I3]),
     ])
     assert explicit == 1 and rows == 6
+    E13 /= np.linalg.norm(E13, axis=1, keepdims=True)  # law.c scales the rows to unit length
     np.testing.assert_allclose(E, E13, atol=1e-12)
 
 

@@ -357,7 +357,18 @@ int law_annihilator(int rigid, int nc, const double *r, const double *G, const i
     *is_explicit = 0;
     if (method == 0) {
         int rows = E_explicit(rigid, nc, r, mask, E);
-        if (rows > 0) { *is_explicit = 1; return rows; }
+        if (rows > 0) {
+            /* rows scaled to unit length: same null space and (for full-rank J_hat) the same
+             * q_dd*, but J_hat's singular values no longer carry the lengths |r_i| of (13),
+             * so pinv_sigma_min means the same thing for explicit and numeric E */
+            for (int i = 0; i < rows; i++) {
+                double n = sqrt(dotn(nx, E + (size_t)i * nx, E + (size_t)i * nx));
+                if (n > 0.0)
+                    for (int j = 0; j < nx; j++) E[(size_t)i * nx + j] /= n;
+            }
+            *is_explicit = 1;
+            return rows;
+        }
     }
     /* A = G S_perp, nx x k (the columns of G where mask = 0) */
     double A[NX * 6];
@@ -551,7 +562,7 @@ static void grasp_gram(int rigid, int nc, const double *r, double *A) {
 /* ---- fast path: J_hat of full row rank, well conditioned ------------------------------ */
 
 /* Extreme eigenvalues of the symmetric m x m matrix C: Householder tridiagonalisation
- * (no eigenvectors), then bisection on Sturm sequence counts to 1e-12 relative.  A fixed
+ * (no eigenvectors), then bisection on Sturm sequence counts to 1e-10 relative.  A fixed
  * ~(4/3 m^3 + 80 * 4m) flops, no iteration that could stall, no warm start needed. */
 static int sturm_count(int m, const double *d, const double *e, double x) {
     int c = 0;
@@ -566,11 +577,11 @@ static int sturm_count(int m, const double *d, const double *e, double x) {
 }
 
 static double bisect_eig(int m, const double *d, const double *e, double lo, double hi, int k) {
-    /* the (k+1)-th smallest eigenvalue in [lo, hi], to 1e-12 relative (or 1e-300) */
+    /* the (k+1)-th smallest eigenvalue in [lo, hi], to 1e-10 relative */
     for (int it = 0; it < 200; it++) {
         double mid = 0.5 * (lo + hi);
         if (!(mid > lo && mid < hi)) break;
-        if (hi - lo <= 1e-12 * fmax(fabs(lo), fabs(hi))) break;
+        if (hi - lo <= 1e-10 * fmax(fabs(lo), fabs(hi))) break;
         if (sturm_count(m, d, e, mid) > k) hi = mid;
         else lo = mid;
     }

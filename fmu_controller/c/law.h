@@ -16,7 +16,11 @@
  * - E_method 0: explicit E of sec. IV for full pose (E = I), two-hand position-only /
  *   orientation-only, three-finger position-only (eq. (12)-(13), the contact pair with the
  *   largest |r_i x r_j| plays the role of (1, 2)) / orientation-only; numeric otherwise
- *   (custom masks, nearly collinear fingertips).  Numeric E: orthonormal basis of the
+ *   (custom masks, nearly collinear fingertips).  The rows of the explicit E are scaled
+ *   to unit length (a row scaling keeps the null space, and q_dd* when J_hat has full row
+ *   rank): the r_i^T rows of (13) would otherwise shrink J_hat's singular values by
+ *   |r_i| (a few cm for the hand) into the damping range of pinv_sigma_min.
+ *   Numeric E: orthonormal basis of the
  *   left null space of G S_perp, by Gram-Schmidt with pivoting (range of G S_perp first,
  *   then the complement, each vector orthogonalised twice).
  * - Regularised pseudoinverse of J_hat, from its thin SVD J_hat = V diag(s) U^T
@@ -36,7 +40,7 @@
  *   approximately meets the object task.  (I - J_hat^+ J_hat with the damped inverse
  *   would not be idempotent there; not used.)
  * - Fast path (the usual case): if J_hat J_hat^T has a Cholesky factor and its extreme
- *   eigenvalues (Householder tridiagonalisation + Sturm bisection to 1e-12 relative,
+ *   eigenvalues (Householder tridiagonalisation + Sturm bisection to 1e-10 relative,
  *   fixed cost) give sigma_min >= LAW_GRAM_MARGIN * pinv_sigma_min and
  *   sigma_min >= LAW_GRAM_RCOND * sigma_max, then no singular value would be damped and
  *   the SVD formulas above reduce exactly to J_hat^+ = J_hat^T (J_hat J_hat^T)^-1 and
