@@ -224,8 +224,15 @@ def discrete_closed_loop(loop: LoopModel, H: float, order: str = "gauss-seidel",
 # growth rate and the largest stable macro step
 # --------------------------------------------------------------------------------------
 def growth_rate(loop: LoopModel, H: float, order: str = "gauss-seidel") -> float:
-    """``max Re(log z_i) / H`` over the eigenvalues ``z_i`` of the sampled loop, 1/s."""
-    z = np.linalg.eigvals(closed_loop_matrix(loop, H, order))
+    """``max Re(log z_i) / H`` over the eigenvalues ``z_i`` of the sampled loop, 1/s.
+
+    ``inf`` when the sampled plant overflows (``e^{AH}`` not finite).
+    """
+    with np.errstate(all="ignore"):
+        M = closed_loop_matrix(loop, H, order)
+    if not np.all(np.isfinite(M)):
+        return math.inf
+    z = np.linalg.eigvals(M)
     r = np.max(np.abs(z))
     return math.log(max(r, 1e-300)) / H
 
@@ -266,7 +273,7 @@ def max_stable_macro_step(loop: LoopModel, order: str = "gauss-seidel", H_min: f
         "criterion": f"max Re(log z)/H <= max(0, max Re(s_continuous)) + {sigma_tol} 1/s",
         "sweep_H_s": Hs.tolist(),
         "sweep_growth_rate_1_s": g.tolist(),
-        "sweep_spectral_radius": np.exp(g * Hs).tolist(),
+        "sweep_spectral_radius": np.exp(np.minimum(g * Hs, 700.0)).tolist(),
     }
     if bad.size == 0:
         out["max_stable_macro_step_s"] = float(H_max)
