@@ -258,7 +258,8 @@ def test_linearize_command_writes_files(tmp_path):
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
     add_linearize_parser(sub)
-    args = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots"])
+    args = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots",
+                              "--no-labels", "--macro-step", "5e-4"])
     assert linearize_command(args) == 0
     poles = json.loads((tmp_path / "poles.json").read_text())
     stab = json.loads((tmp_path / "stability.json").read_text())
