@@ -1,0 +1,59 @@
+"""External wrench on the object as a function of time.
+
+A disturbance is given either as a callable ``t -> (fx, fy, fz, tx, ty, tz)`` (world frame, force
+at the object's centre of mass, torque about it) or as a piecewise-constant schedule: a sequence
+of ``(t_start, wrench)`` pairs with increasing ``t_start``; the wrench is zero before the first
+``t_start`` and each entry holds until the next one starts.
+"""
+from __future__ import annotations
+
+from typing import Callable, Sequence, Union
+
+import numpy as np
+
+__all__ = ["DisturbanceSpec", "make_disturbance"]
+
+DisturbanceSpec = Union[None, Callable[[float], Sequence[float]], Sequence[tuple[float, Sequence[float]]]]
+
+
+def make_disturbance(spec: DisturbanceSpec) -> Callable[[float], np.ndarray] | None:
+    """Validate ``spec`` and return a function ``t -> wrench (6,)``, or ``None`` for no disturbance.
+
+    Raises
+    ------
+    ValueError
+        naming the option ``disturbance`` if the spec is malformed.
+    """
+    if spec is None:
+        return None
+    if callable(spec):
+        w = np.asarray(spec(0.0), dtype=float)
+        if w.shape != (6,):
+            raise ValueError(f"option 'disturbance': the callable must return 6 values (force, torque), got shape {w.shape}")
+
+        def f(t: float) -> np.ndarray:
+            v = np.asarray(spec(t), dtype=float)
+            if v.shape != (6,) or not np.all(np.isfinite(v)):
+                raise ValueError(f"option 'disturbance': callable returned {v!r} at t={t}; need 6 finite values")
+            return v
+
+        return f
+    try:
+        entries = [(float(t), np.asarray(w, dtype=float)) for t, w in spec]
+    except (TypeError, ValueError) as exc:
+        raise ValueError("option 'disturbance': give a callable t -> 6-vector or a list of (t_start, 6-vector)") from exc
+    if not entries:
+        return None
+    times = np.array([t for t, _ in entries])
+    if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
+        raise ValueError("option 'disturbance': schedule start times must be finite and strictly increasing")
+    for t, w in entries:
+        if w.shape != (6,) or not np.all(np.isfinite(w)):
+            raise ValueError(f"option 'disturbance': wrench at t={t} must be 6 finite values, got {w!r}")
+    wrenches = np.array([w for _, w in entries])
+
+    def pc(t: float) -> np.ndarray:
+        i = int(np.searchsorted(times, t, side="right")) - 1
+        return np.zeros(6) if i < 0 else wrenches[i].copy()
+
+    return pc

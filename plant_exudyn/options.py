@@ -1,0 +1,178 @@
+"""Options of :func:`plant_exudyn.build_plant`: names, defaults and validation.
+
+Every option is checked here; an unknown name or a bad value raises ``ValueError`` naming the
+option and saying what is accepted.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Mapping
+
+import numpy as np
+
+from fmu_controller.robot import RobotModel
+
+from .disturbance import make_disturbance
+from .flexible import BeamParameters
+
+__all__ = ["PlantOptions", "parse_options", "documented_q0", "SOLVERS", "OBJECTS"]
+
+SOLVERS = ("auto", "rk4", "generalized_alpha")
+OBJECTS = ("rigid", "flexible", "none")
+
+
+@dataclass
+class PlantOptions:
+    """Validated plant options (see ``docs/plant.md`` for the meaning and the defaults)."""
+
+    q0: np.ndarray
+    qd0: np.ndarray
+    step_size: float = 2.5e-4
+    solver: str = "auto"
+    contact_stiffness: float = 1.0e4
+    contact_damping: float = 300.0
+    contact_rot_stiffness: float = 100.0
+    contact_rot_damping: float = 2.0
+    object: str = "rigid"
+    object_mass: float = 2.0
+    object_inertia: np.ndarray = field(default_factory=lambda: np.diag([0.008, 0.008, 0.008]))
+    object_length: float | None = None
+    beam: BeamParameters = field(default_factory=BeamParameters)
+    joint_friction: np.ndarray | None = None
+    joint_pd: tuple[float, float] | None = None
+    noise: Mapping | None = None
+    bias: Mapping | None = None
+    filter_time_constant: Mapping | None = None
+    seed: int | None = 0
+    disturbance: Any = None
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+
+
+_NAMES = {f.name for f in fields(PlantOptions)}
+
+
+def documented_q0(robot: RobotModel) -> np.ndarray:
+    """Initial pose of a robot: the paper pose for ``two_arm_humanoid``, else from the URDF comments.
+
+    A URDF may document its start pose in an XML comment containing ``q0`` followed by ``=`` or ``:``
+    and the joint values (radians, or degrees if the comment says ``deg`` right after them), e.g.
+    ``<!-- q0 = [0.1, 0.6, 0.9, ...] rad -->``.  Without such a comment all joints start at 0.
+    """
+    n = robot.nq
+    if robot.name == "two_arm_humanoid" and n == 14:
+        q = np.zeros(n)
+        q[3] = q[10] = math.pi / 2
+        return q
+    try:
+        text = robot.urdf_path.read_text()
+    except OSError:
+        return np.zeros(n)
+    num = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+    for com in re.findall(r"<!--(.*?)-->", text, flags=re.S):
+        m = re.search(r"\bq0\b\s*[=:]\s*[\[(]?\s*((?:" + num + r"[\s,;]*){" + str(n) + r"})[\])]?\s*(deg|degree|degrees|rad)?",
+                      com)
+        if m:
+            vals = np.array([float(v) for v in re.findall(num, m.group(1))][:n])
+            if m.group(2) and m.group(2).startswith("deg"):
+                vals = np.deg2rad(vals)
+            return vals
+    return np.zeros(n)
+
+
+def _finite_vec(name: str, v: Any, n: int) -> np.ndarray:
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"option {name!r}: need {n} numbers, got {v!r}") from exc
+    if a.shape != (n,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"option {name!r}: need {n} finite numbers, got shape {a.shape}: {v!r}")
+    return a
+
+
+def _scalar(name: str, v: Any, *, positive: bool = False, nonneg: bool = False) -> float:
+    try:
+        x = float(v)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"option {name!r}: need a number, got {v!r}") from exc
+    if not math.isfinite(x):
+        raise ValueError(f"option {name!r}: need a finite number, got {v!r}")
+    if positive and x <= 0:
+        raise ValueError(f"option {name!r} must be > 0, got {v!r}")
+    if nonneg and x < 0:
+        raise ValueError(f"option {name!r} must be >= 0, got {v!r}")
+    return x
+
+
+def parse_options(robot: RobotModel, grasp: str, options: Mapping[str, Any]) -> PlantOptions:
+    """Check ``options`` against the option list and return :class:`PlantOptions`."""
+    unknown = sorted(set(options) - _NAMES)
+    if unknown:
+        raise ValueError(f"unknown plant option(s) {unknown}; valid options: {sorted(_NAMES)}")
+    n = robot.nq
+    o = PlantOptions(q0=documented_q0(robot), qd0=np.zeros(n))
+    if grasp == "three_finger":
+        o.object_mass = 0.15
+        r = 0.03
+        o.object_inertia = np.eye(3) * 0.4 * o.object_mass * r * r
+    for k, v in options.items():
+        setattr(o, k, v)
+    o.q0 = _finite_vec("q0", o.q0, n)
+    o.qd0 = _finite_vec("qd0", o.qd0, n)
+    o.step_size = _scalar("step_size", o.step_size, positive=True)
+    if o.step_size > 0.01:
+        raise ValueError(f"option 'step_size' = {o.step_size} s is too large for the contact dynamics; use <= 0.01 s")
+    if o.solver not in SOLVERS:
+        raise ValueError(f"option 'solver' = {o.solver!r}: use one of {SOLVERS}")
+    for k in ("contact_stiffness", "contact_damping", "contact_rot_stiffness", "contact_rot_damping"):
+        setattr(o, k, _scalar(k, getattr(o, k), nonneg=True))
+    if o.object not in OBJECTS:
+        raise ValueError(f"option 'object' = {o.object!r}: use one of {OBJECTS}")
+    if o.solver == "auto":
+        # the beam's shear/torsion modes (|lambda| ~ 1e5 1/s) need the implicit solver
+        o.solver = "generalized_alpha" if o.object == "flexible" else "rk4"
+    if o.object == "flexible" and grasp != "two_hand":
+        raise ValueError("option 'object' = 'flexible' is available for the two_hand grasp only")
+    o.object_mass = _scalar("object_mass", o.object_mass, positive=True)
+    I = np.asarray(o.object_inertia, dtype=float)
+    if I.shape == (3,):
+        I = np.diag(I)
+    if I.shape != (3, 3) or not np.all(np.isfinite(I)) or not np.allclose(I, I.T) or np.any(np.linalg.eigvalsh(I) <= 0):
+        raise ValueError(f"option 'object_inertia': need 3 positive diagonal values or a symmetric positive definite 3x3, got {o.object_inertia!r}")
+    o.object_inertia = I
+    if o.object_length is not None:
+        o.object_length = _scalar("object_length", o.object_length, positive=True)
+    if isinstance(o.beam, Mapping):
+        bad = sorted(set(o.beam) - {f.name for f in fields(BeamParameters)})
+        if bad:
+            raise ValueError(f"option 'beam': unknown key(s) {bad}; valid: {[f.name for f in fields(BeamParameters)]}")
+        o.beam = replace(BeamParameters(), **dict(o.beam))
+    if not isinstance(o.beam, BeamParameters):
+        raise ValueError("option 'beam': give a dict of BeamParameters fields or a BeamParameters")
+    for k in ("E", "rho", "width", "height"):
+        _scalar(f"beam.{k}", getattr(o.beam, k), positive=True)
+    _scalar("beam.damping", o.beam.damping, nonneg=True)
+    if not (0.0 <= float(o.beam.nu) < 0.5):
+        raise ValueError(f"option 'beam.nu' must be in [0, 0.5), got {o.beam.nu!r}")
+    if int(o.beam.n_elements) != o.beam.n_elements or o.beam.n_elements < 2 or o.beam.n_elements % 2:
+        raise ValueError(f"option 'beam.n_elements' must be an even integer >= 2, got {o.beam.n_elements!r}")
+    if o.joint_friction is None:
+        o.joint_friction = np.zeros(n)
+    elif np.ndim(o.joint_friction) == 0:
+        o.joint_friction = np.full(n, _scalar("joint_friction", o.joint_friction, nonneg=True))
+    else:
+        o.joint_friction = _finite_vec("joint_friction", o.joint_friction, n)
+    if np.any(o.joint_friction < 0):
+        raise ValueError("option 'joint_friction' must be >= 0")
+    if o.joint_pd is not None:
+        try:
+            kp, kd = o.joint_pd
+        except (TypeError, ValueError) as exc:
+            raise ValueError("option 'joint_pd': give (kp, kd), the gains of a PD hold about q0") from exc
+        o.joint_pd = (_scalar("joint_pd kp", kp, nonneg=True), _scalar("joint_pd kd", kd, nonneg=True))
+    if o.seed is not None and (not isinstance(o.seed, (int, np.integer)) or o.seed < 0):
+        raise ValueError(f"option 'seed': need a non-negative integer or None, got {o.seed!r}")
+    o.disturbance = make_disturbance(o.disturbance)
+    o.gravity = _finite_vec("gravity", o.gravity, 3)
+    return o

@@ -1,0 +1,481 @@
+"""The Exudyn plant: arms as a kinematic tree, a held object and compliant contacts.
+
+Model
+-----
+* Arms/fingers: one ``ObjectKinematicTree`` on a ``NodeGenericODE2`` with the robot's ``nq``
+  minimal coordinates, built from :func:`fmu_controller.robot.load_robot`.  Inputs are the joint
+  torques (``jointForceVector``, held over a macro step); viscous joint friction and an optional PD
+  hold about ``q0`` use the tree's built-in ``jointDControlVector`` / ``jointPControlVector``.
+* Object: a rigid body (rotation-vector Lie-group node, frame = object frame, COM at its origin)
+  or, for the two-hand grasp, a flexible beam (:mod:`plant_exudyn.flexible`); ``"none"`` builds
+  the arms alone.
+* Contacts at the initial grasp, unstressed: per hand a 6-DOF ``RigidBodySpringDamper`` between
+  a ``MarkerKinematicTreeRigid`` on the hand's contact frame (marker 0) and a rigid marker on the
+  object at the same pose (marker 1); per fingertip a 3-DOF ``CartesianSpringDamper``.
+* Disturbance: a ``LoadForceVector`` and a ``LoadTorqueVector`` at the object COM (world frame),
+  updated at every internal step from the time profile.
+
+Conventions of the measurement: see :meth:`Plant.measure` and ``docs/plant.md``.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fmu_controller.robot import RobotModel, load_robot
+
+from .errors import PlantError
+from .flexible import add_beam
+from .options import PlantOptions, parse_options
+from .sensors import SensorModel
+from .tree import contact_frames, tree_data
+
+__all__ = ["Plant", "build_plant", "GRASPS"]
+
+GRASPS = ("two_hand", "three_finger")
+
+
+def _rotvec(R: np.ndarray) -> np.ndarray:
+    """Rotation vector (axis * angle) of a rotation matrix."""
+    c = max(-1.0, min(1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
+    ang = math.acos(c)
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if ang < 1e-6:
+        return 0.5 * w
+    if ang > math.pi - 1e-6:
+        # near pi: axis from the symmetric part
+        B = 0.5 * (R + np.eye(3))
+        k = int(np.argmax(np.diag(B)))
+        axis = B[:, k] / math.sqrt(max(B[k, k], 1e-300))
+        return axis * ang
+    return w * (ang / (2.0 * math.sin(ang)))
+
+
+def _triangle_frame(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray:
+    x = p2 - p1
+    x /= np.linalg.norm(x)
+    z = np.cross(p2 - p1, p3 - p1)
+    z /= np.linalg.norm(z)
+    y = np.cross(z, x)
+    return np.column_stack([x, y, z])
+
+
+class Plant:
+    """A built plant; create it with :func:`build_plant`.
+
+    Attributes
+    ----------
+    robot : RobotModel
+    grasp : str
+    nq, nx : int
+        number of joints and of contact wrench rows (6 per hand, 3 per fingertip).
+    q0 : numpy.ndarray
+        initial joint angles.
+    options : PlantOptions
+    """
+
+    def __init__(self, robot: RobotModel, grasp: str, opts: PlantOptions) -> None:
+        import exudyn as exu
+
+        self._exu = exu
+        self.robot = robot
+        self.grasp = grasp
+        self.options = opts
+        self.nq = robot.nq
+        self.nx = robot.nx
+        self.q0 = opts.q0.copy()
+        self._OV = exu.OutputVariableType
+        self._build()
+        self._tau = np.zeros(self.nq)
+        self._t = 0.0
+        self.sensors = SensorModel({"q": self.nq, "qd": self.nq, "f": self.nx}, opts.noise, opts.bias,
+                                   opts.filter_time_constant, opts.seed)
+        self._init_solver()
+
+    # ------------------------------------------------------------------ build
+    def _build(self) -> None:
+        exu = self._exu
+        from exudyn.itemInterface import (CartesianSpringDamper, LoadForceVector, LoadMassProportional,
+                                          LoadTorqueVector, MarkerBodyMass, MarkerBodyPosition,
+                                          MarkerBodyRigid, MarkerKinematicTreeRigid, MarkerNodeRigid,
+                                          NodeGenericODE2, NodeRigidBodyRotVecLG, ObjectKinematicTree,
+                                          ObjectRigidBody, RigidBodySpringDamper)
+        from exudyn.rigidBodyUtilities import RotationMatrix2RotationVector
+
+        o, rob, n = self.options, self.robot, self.nq
+        self._SC = exu.SystemContainer()
+        mbs = self._mbs = self._SC.AddSystem()
+        td = tree_data(rob)
+        self._td = td
+        self._node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=list(o.q0),
+                                                 initialCoordinates_t=list(o.qd0), numberOfODE2Coordinates=n))
+        kp, kd = o.joint_pd if o.joint_pd is not None else (0.0, 0.0)
+        self._kt = mbs.AddObject(ObjectKinematicTree(
+            nodeNumber=self._node, jointTypes=td.joint_types, linkParents=td.parents,
+            jointTransformations=exu.Matrix3DList(td.transformations), jointOffsets=exu.Vector3DList(td.offsets),
+            linkInertiasCOM=exu.Matrix3DList(td.inertias), linkCOMs=exu.Vector3DList(td.coms),
+            linkMasses=td.masses, gravity=list(o.gravity), jointForceVector=[0.0] * n,
+            jointPControlVector=[kp] * n, jointDControlVector=list(o.joint_friction + kd),
+            jointPositionOffsetVector=list(o.q0), jointVelocityOffsetVector=[0.0] * n))
+
+        frames = contact_frames(rob, o.q0)
+        self._contacts: list[tuple[int, int, int]] = []  # (connector, marker on robot, marker on object)
+        self._obj_nodes: list[int] = []
+        self._obj_node = -1
+        if o.object == "none" or rob.n_contacts == 0:
+            self._has_object = False
+            return
+        self._has_object = True
+        ps = np.array([p for _, p in frames])
+        c = ps.mean(axis=0)
+        if self.grasp == "two_hand":
+            Ro = frames[0][0].copy()
+        else:
+            if len(ps) < 3:
+                raise ValueError("grasp 'three_finger' needs at least three point contacts in the URDF")
+            Ro = _triangle_frame(ps[0], ps[1], ps[2])
+        self.object_R0, self.object_p0 = Ro, c
+        k, d, kr, dr = o.contact_stiffness, o.contact_damping, o.contact_rot_stiffness, o.contact_rot_damping
+
+        if o.object == "flexible":
+            p1, p2 = frames[0][1], frames[1][1]
+            L = float(np.linalg.norm(p2 - p1))
+            if o.object_length is not None and abs(o.object_length - L) > 1e-3:
+                raise ValueError(f"option 'object_length' = {o.object_length} m differs from the distance between the "
+                                 f"contacts at q0 ({L:.4f} m); the beam spans the contacts")
+            ex = (p2 - p1) / L
+            ez = Ro[:, 2] - np.dot(Ro[:, 2], ex) * ex
+            if np.linalg.norm(ez) < 1e-6:
+                ez = Ro[:, 1] - np.dot(Ro[:, 1], ex) * ex
+            ez /= np.linalg.norm(ez)
+            Rs = np.column_stack([ex, np.cross(ez, ex), ez])
+            nodes, _ = add_beam(mbs, p1, p2, Rs, o.beam, o.gravity)
+            self._obj_nodes = nodes
+            self._obj_node = nodes[len(nodes) // 2]
+            self._obj_Roff = Rs.T @ Ro  # object frame in the mid-node frame
+            ends = [nodes[0], nodes[-1]]
+            for ic, (R, p) in enumerate(frames[:2]):
+                HT1 = np.eye(4)
+                HT1[:3, :3] = Rs.T @ R
+                m1 = mbs.AddMarker(MarkerNodeRigid(nodeNumber=ends[ic], localHT=HT1))
+                self._add_rigid_contact(ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper)
+            mC = mbs.AddMarker(MarkerNodeRigid(nodeNumber=self._obj_node))
+            self.object_mass = o.beam.rho * o.beam.area * L
+        else:
+            node = mbs.AddNode(NodeRigidBodyRotVecLG(referenceCoordinates=list(c) + list(RotationMatrix2RotationVector(Ro))))
+            I = o.object_inertia
+            body = mbs.AddObject(ObjectRigidBody(nodeNumber=node, mass=o.object_mass,
+                                                 inertia=[I[0, 0], I[1, 1], I[2, 2], I[1, 2], I[0, 2], I[0, 1]]))
+            self._obj_node = node
+            self._obj_Roff = np.eye(3)
+            self.object_mass = o.object_mass
+            if np.any(o.gravity != 0):
+                mg = mbs.AddMarker(MarkerBodyMass(bodyNumber=body))
+                mbs.AddLoad(LoadMassProportional(markerNumber=mg, loadVector=list(o.gravity)))
+            for ic, (R, p) in enumerate(frames):
+                HT1 = np.eye(4)
+                HT1[:3, :3] = Ro.T @ R
+                HT1[:3, 3] = Ro.T @ (p - c)
+                if rob.contact_kind == "rigid":
+                    m1 = mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localHT=HT1))
+                    self._add_rigid_contact(ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper)
+                else:
+                    m1 = mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=list(HT1[:3, 3])))
+                    con = rob.contacts[ic]
+                    m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._kt, linkNumber=con.parent,
+                                                                localPosition=list(td.contact_p[ic])))
+                    cs = mbs.AddObject(CartesianSpringDamper(markerNumbers=[m0, m1], stiffness=[k] * 3, damping=[d] * 3))
+                    self._contacts.append((cs, m0, m1))
+            mC = mbs.AddMarker(MarkerBodyRigid(bodyNumber=body))
+        self._load_f = mbs.AddLoad(LoadForceVector(markerNumber=mC, loadVector=[0.0, 0.0, 0.0]))
+        self._load_t = mbs.AddLoad(LoadTorqueVector(markerNumber=mC, loadVector=[0.0, 0.0, 0.0]))
+
+    def _add_rigid_contact(self, ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper) -> None:
+        mbs, td = self._mbs, self._td
+        con = self.robot.contacts[ic]
+        HT0 = np.eye(4)
+        HT0[:3, :3] = td.contact_R[ic]
+        HT0[:3, 3] = td.contact_p[ic]
+        m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._kt, linkNumber=con.parent, localHT=HT0))
+        cs = mbs.AddObject(RigidBodySpringDamper(markerNumbers=[m0, m1], stiffness=np.diag([k] * 3 + [kr] * 3),
+                                                 damping=np.diag([d] * 3 + [dr] * 3)))
+        self._contacts.append((cs, m0, m1))
+
+    def _init_solver(self) -> None:
+        exu, o, mbs = self._exu, self.options, self._mbs
+        mbs.Assemble()
+        s = exu.SimulationSettings()
+        s.timeIntegration.numberOfSteps = 1
+        s.timeIntegration.endTime = o.step_size
+        s.timeIntegration.automaticStepSize = False
+        s.timeIntegration.verboseMode = 0
+        s.solution.file.write = False
+        s.solution.sensors.writePeriod = 1e30
+        s.show.statistics = False
+        s.show.computationTime = False
+        if o.solver == "rk4":
+            s.timeIntegration.solverType = exu.DynamicSolverType.RK44
+            s.timeIntegration.explicitIntegration.computeEndOfStepAccelerations = False
+            s.timeIntegration.explicitIntegration.useLieGroupIntegration = True
+            s.linearSolver.solverType = exu.LinearSolverType.EXUdense
+            solver = exu.MainSolverExplicit()
+        else:
+            s.timeIntegration.solverType = exu.DynamicSolverType.GeneralizedAlpha
+            s.timeIntegration.generalizedAlpha.spectralRadius = 0.9
+            s.timeIntegration.newton.useModifiedNewton = True
+            s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+            solver = exu.MainSolverImplicitSecondOrder()
+        self._sims, self._solver = s, solver
+        try:
+            ok = solver.InitializeSolver(mbs, s)
+        except Exception as exc:  # noqa: BLE001 - Exudyn raises various types
+            raise PlantError(0.0, f"solver initialization failed: {exc}") from exc
+        if not ok:
+            raise PlantError(0.0, f"solver initialization failed: {solver.GetErrorString()}")
+
+    # ------------------------------------------------------------------ API
+    @property
+    def time(self) -> float:
+        """Simulation time in s."""
+        return self._t
+
+    def step(self, tau: np.ndarray, dt: float) -> None:
+        """Advance by ``dt`` with the joint torques ``tau`` held constant.
+
+        The interval is split into ``ceil(dt / step_size)`` equal internal steps (equal to
+        ``dt / step_size`` when ``dt`` is a multiple of the internal step size).
+
+        Raises
+        ------
+        ValueError
+            if ``tau`` does not have ``nq`` finite entries or ``dt`` is not positive and finite.
+        PlantError
+            if the solver fails or the state diverges.
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nq,):
+            raise ValueError(f"tau: need {self.nq} joint torques, got shape {tau.shape}")
+        if not np.all(np.isfinite(tau)):
+            raise ValueError(f"tau: joint torques must be finite, got NaN/inf at index {np.flatnonzero(~np.isfinite(tau)).tolist()}")
+        dt = float(dt)
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f"dt: need a positive finite step, got {dt!r}")
+        h = self.options.step_size
+        nsub = max(1, int(math.ceil(dt / h - 1e-9)))
+        hs = dt / nsub
+        mbs, solver, it = self._mbs, self._solver, self._solver.it
+        if not np.array_equal(tau, self._tau):
+            mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
+            self._tau = tau.copy()
+        dist = self.options.disturbance if self._has_object else None
+        t0 = self._t
+        chunks = [(t0 + i * hs, hs, 1) for i in range(nsub)] if dist is not None else [(t0, dt, nsub)]
+        for (ts, span, ns) in chunks:
+            if dist is not None:
+                w = dist(ts)
+                mbs.SetLoadParameter(self._load_f, "loadVector", w[:3])
+                mbs.SetLoadParameter(self._load_t, "loadVector", w[3:])
+            it.currentTime = ts
+            it.endTime = ts + span
+            it.currentStepSize = span / ns
+            it.maxStepSize = span / ns
+            it.initialStepSize = span / ns
+            try:
+                ok = solver.SolveSteps(mbs, self._sims)
+            except Exception as exc:  # noqa: BLE001
+                raise PlantError(ts, f"Exudyn solver raised: {exc}") from exc
+            if not ok:
+                raise PlantError(ts, f"Exudyn solver step failed: {solver.GetErrorString() or 'no convergence'}")
+        self._t = t0 + dt
+        x = mbs.systemData.GetODE2Coordinates()
+        v = mbs.systemData.GetODE2Coordinates_t()
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            raise PlantError(self._t, "state is not finite (the integration diverged; reduce step_size or check the inputs)")
+        if np.max(np.abs(v)) > 1e4:
+            raise PlantError(self._t, f"velocity {np.max(np.abs(v)):.3g} exceeds 1e4 (the integration diverged)")
+        if self._has_object:
+            dmax = max(np.linalg.norm(mbs.GetMarkerOutput(m1, self._OV.Position) - mbs.GetMarkerOutput(m0, self._OV.Position))
+                       for _, m0, m1 in self._contacts)
+            if dmax > 0.5:
+                raise PlantError(self._t, f"contact deflection {dmax:.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
+        if self.sensors.active:
+            self.sensors.update(self._true_channels(), dt)
+
+    def _true_channels(self) -> dict[str, np.ndarray]:
+        x = self._mbs.systemData.GetODE2Coordinates()
+        v = self._mbs.systemData.GetODE2Coordinates_t()
+        return {"q": x[: self.nq], "qd": v[: self.nq], "f": self._contact_data()[0]}
+
+    def _contact_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Contact wrenches on the object, deflections and relative velocities (world frame)."""
+        nx = self.nx
+        f, dx, dv = np.zeros(nx), np.zeros(nx), np.zeros(nx)
+        if not self._has_object:
+            return f, dx, dv
+        mbs, OV = self._mbs, self._OV
+        r = self.robot.contact_rows
+        for i, (cs, m0, m1) in enumerate(self._contacts):
+            p0 = mbs.GetMarkerOutput(m0, OV.Position)
+            p1 = mbs.GetMarkerOutput(m1, OV.Position)
+            v0 = mbs.GetMarkerOutput(m0, OV.Velocity)
+            v1 = mbs.GetMarkerOutput(m1, OV.Velocity)
+            a = i * r
+            dx[a:a + 3] = p1 - p0
+            dv[a:a + 3] = v1 - v0
+            if r == 6:
+                A0 = mbs.GetMarkerOutput(m0, OV.RotationMatrix).reshape(3, 3)
+                A1 = mbs.GetMarkerOutput(m1, OV.RotationMatrix).reshape(3, 3)
+                dx[a + 3:a + 6] = A0 @ _rotvec(A0.T @ A1)
+                dv[a + 3:a + 6] = mbs.GetMarkerOutput(m1, OV.AngularVelocity) - mbs.GetMarkerOutput(m0, OV.AngularVelocity)
+                # connector outputs: spring-damper force/torque in marker-0 frame, acting on marker 0
+                f[a:a + 3] = -A0 @ mbs.GetObjectOutput(cs, OV.ForceLocal)
+                f[a + 3:a + 6] = -A0 @ mbs.GetObjectOutput(cs, OV.TorqueLocal)
+            else:
+                f[a:a + 3] = -np.asarray(mbs.GetObjectOutput(cs, OV.Force))
+        return f, dx, dv
+
+    def measure(self) -> dict[str, np.ndarray]:
+        """Measurements and true object state at the current time (all copies).
+
+        Returns
+        -------
+        dict
+            ``q``, ``qd`` (nq): joint angles and rates (sensor model applied);
+            ``f`` (nx): wrench each contact applies ON the object, world frame, torque about the
+            contact point on the object; hands ``(f1, t1, f2, t2)``, fingers ``(f1, f2, f3)``
+            (sensor model applied; a wrist sensor reads ``-f``);
+            ``object_position`` (3), ``object_R`` (3x3), ``object_velocity`` (3),
+            ``object_omega`` (3): true COM position, orientation, COM velocity and angular velocity,
+            world frame (flexible object: the mid node); NaN without an object;
+            ``contact_deflection`` (nx): per contact, position of the object-side contact point minus
+            the hand/fingertip contact point, and for hands the rotation vector of
+            ``R_hand^T R_object_side`` in world axes; ``contact_velocity`` (nx): the corresponding
+            relative linear and angular velocities (object side minus hand), world frame.
+        """
+        mbs, OV = self._mbs, self._OV
+        x = mbs.systemData.GetODE2Coordinates()
+        v = mbs.systemData.GetODE2Coordinates_t()
+        f, dx, dv = self._contact_data()
+        true = {"q": x[: self.nq], "qd": v[: self.nq], "f": f}
+        meas = self.sensors.apply(true) if self.sensors.active else {k: np.array(val) for k, val in true.items()}
+        if self._has_object:
+            nd = self._obj_node
+            pos = np.array(mbs.GetNodeOutput(nd, OV.Position))
+            R = np.array(mbs.GetNodeOutput(nd, OV.RotationMatrix)).reshape(3, 3) @ self._obj_Roff
+            vel = np.array(mbs.GetNodeOutput(nd, OV.Velocity))
+            om = np.array(mbs.GetNodeOutput(nd, OV.AngularVelocity))
+        else:
+            pos, vel, om, R = np.full(3, np.nan), np.full(3, np.nan), np.full(3, np.nan), np.full((3, 3), np.nan)
+        meas.update(object_position=pos, object_R=R, object_velocity=vel, object_omega=om,
+                    contact_deflection=dx, contact_velocity=dv)
+        return meas
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything needed for an exact continuation (copies): time, coordinates, sensors."""
+        st = self._mbs.systemData.GetSystemState()
+        return {"time": self._t, "system": [np.array(a, dtype=float) for a in st], "tau": self._tau.copy(),
+                "sensors": self.sensors.get_state(), "nq": self.nq}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a state from :meth:`get_state` of this plant (or one built identically)."""
+        try:
+            sysst, t, tau, nq = state["system"], float(state["time"]), state["tau"], state["nq"]
+        except (KeyError, TypeError) as exc:
+            raise ValueError("state: not a plant state from Plant.get_state()") from exc
+        cur = self._mbs.systemData.GetSystemState()
+        if nq != self.nq or len(sysst) != len(cur) or any(len(a) != len(b) for a, b in zip(sysst, cur)):
+            raise ValueError("state: sizes do not match this plant (was it saved from a different plant?)")
+        self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
+        self._t = t
+        self._tau = np.array(tau, dtype=float)
+        self._mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
+        self.sensors.set_state(state["sensors"])
+
+    # ------------------------------------------------------------------ helpers for tests/benchmarks
+    @property
+    def mbs(self):
+        """The Exudyn MainSystem (read access for diagnostics; do not restructure it)."""
+        return self._mbs
+
+    def mass_matrix(self) -> np.ndarray:
+        """Joint-space mass matrix ``M(q)`` of the arms at the current state (from Exudyn)."""
+        return self._system_mass_matrix()[: self.nq, : self.nq]
+
+    def _system_mass_matrix(self) -> np.ndarray:
+        s = self._solver
+        s.ComputeMassMatrix(self._mbs)
+        return np.array(s.GetSystemMassMatrix())
+
+    def energy(self) -> float:
+        """Total mechanical energy (kinetic + gravity + contact springs), rigid object only.
+
+        Kinetic energy of the arms is ``0.5 qd^T M qd`` with Exudyn's mass matrix; gravity
+        potential from the numpy forward kinematics; spring energy from the contact deflections.
+        """
+        from .tree import forward_kinematics
+
+        x = self._mbs.systemData.GetODE2Coordinates()
+        v = self._mbs.systemData.GetODE2Coordinates_t()
+        n = self.nq
+        M = self._system_mass_matrix()
+        q, qd = x[:n], v[:n]
+        E = 0.5 * qd @ M[:n, :n] @ qd
+        g = self.options.gravity
+        for (R, p), j in zip(forward_kinematics(self.robot, q), self.robot.joints):
+            E -= j.mass * g @ (p + R @ j.com)
+        if self._has_object:
+            if self.options.object == "flexible":
+                raise NotImplementedError("energy() covers the rigid object only")
+            m = self.measure()
+            R = m["object_R"]
+            E += 0.5 * self.object_mass * m["object_velocity"] @ m["object_velocity"]
+            w_b = R.T @ m["object_omega"]
+            E += 0.5 * w_b @ self.options.object_inertia @ w_b
+            E -= self.object_mass * g @ m["object_position"]
+            o = self.options
+            r = self.robot.contact_rows
+            dx = m["contact_deflection"]
+            for i in range(self.robot.n_contacts):
+                a = i * r
+                E += 0.5 * o.contact_stiffness * dx[a:a + 3] @ dx[a:a + 3]
+                if r == 6:
+                    E += 0.5 * o.contact_rot_stiffness * dx[a + 3:a + 6] @ dx[a + 3:a + 6]
+        return float(E)
+
+
+def build_plant(robot: str | Path | RobotModel, grasp: str | None = None, **options: Any) -> Plant:
+    """Build the Exudyn plant for a robot and a grasp.
+
+    Parameters
+    ----------
+    robot : str, Path or RobotModel
+        ``"two_arm_humanoid"``, ``"three_finger_hand"``, a URDF path (loaded with
+        :func:`fmu_controller.robot.load_robot`) or an already loaded RobotModel.
+    grasp : {"two_hand", "three_finger"}, optional
+        default: the robot's own grasp type (rigid contacts -> two_hand, point contacts ->
+        three_finger).
+    **options
+        see ``docs/plant.md`` (``q0``, ``step_size``, ``solver``, contact parameters, object
+        parameters, ``joint_friction``, ``joint_pd``, ``noise``, ``bias``, ``filter_time_constant``,
+        ``seed``, ``disturbance``, ``gravity``).
+
+    Raises
+    ------
+    ValueError
+        unknown robot, grasp or option, or a bad option value (the message names it).
+    PlantError
+        if the solver cannot be initialized.
+    """
+    rob = robot if isinstance(robot, RobotModel) else load_robot(robot)
+    if grasp is None:
+        grasp = rob.grasp
+    if grasp not in GRASPS:
+        raise ValueError(f"unknown grasp {grasp!r}: use one of {GRASPS}")
+    if rob.n_contacts and grasp != rob.grasp:
+        raise ValueError(f"grasp {grasp!r} does not match robot {rob.name!r}, whose contacts are "
+                         f"{rob.contact_kind} (grasp {rob.grasp!r})")
+    opts = parse_options(rob, grasp, options)
+    return Plant(rob, grasp, opts)
