@@ -48,6 +48,14 @@
  *   one Cholesky solve.  Otherwise the SVD path runs (its V warm start survives).  Both
  *   paths give the same q_dd* where both apply (tested).
  * - jhat_rank: number of s > 1e-9 s_max; jhat_cond = s_max / s_min (inf when s_min = 0).
+ * - Object pose (docs/architecture.md): hands carry the offsets in their contact frames;
+ *   for point contacts the offsets (and grasp_offset) are expressed in the fingertip
+ *   triangle frame (a fingertip frame's own orientation means nothing for a point
+ *   contact), so position = centroid + R_tri R_tri0^T (O_0 - centroid_0).
+ * - Internal-force pairs in the order (1,2), (1,3), (2,3), ...; the servo errors are
+ *   returned in LawOutput.e_int and integrated by the caller after the step.
+ * - Mj = M: M is factorised as L^T L along the kinematic tree (no fill-in; two 7x7
+ *   problems for the two arms); dense Cholesky if joints are not numbered parents-first.
  */
 #ifndef LAW_H
 #define LAW_H
