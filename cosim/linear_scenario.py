@@ -258,19 +258,14 @@ def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None
     if label_modes:
         from .stability import sensitivity_groups
 
-        from .scenario import load_scenario
-        base_ov = dict(overrides or {})
-        from plant_exudyn import build_plant  # noqa: F401  (the options of the default plant)
-        probe = (plant_factory or build_plant)(sc.robot, sc.grasp, **dict(sc.plant))
         perturbed = {}
         for name, params in GROUPS.items():
-            ov = {**base_ov, **_group_overrides(sc, probe, params, rel)}
-            if len(ov) == len(base_ov):
+            grp = _group_overrides(sc, op.plant, params, rel)  # op.plant: the options actually used
+            if not grp:
                 continue
-            perturbed[name], _ = linearize_scenario(scenario, ov, fmu=fmu, t_op=t_op, plant_factory=plant_factory,
-                                                    plant_kwargs=plant_kwargs)
+            perturbed[name], _ = linearize_scenario(scenario, {**dict(overrides or {}), **grp}, fmu=fmu, t_op=t_op,
+                                                    plant_factory=plant_factory, plant_kwargs=plant_kwargs)
         sensitivity_groups(loop, perturbed, rel)
-        del load_scenario
     return loop, sc
 
 
