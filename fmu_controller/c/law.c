@@ -564,28 +564,74 @@ static void grasp_gram(int rigid, int nc, const double *r, double *A) {
 /* Extreme eigenvalues of the symmetric m x m matrix C: Householder tridiagonalisation
  * (no eigenvectors), then bisection on Sturm sequence counts to 1e-10 relative.  A fixed
  * ~(4/3 m^3 + 80 * 4m) flops, no iteration that could stall, no warm start needed. */
-static int sturm_count(int m, const double *d, const double *e, double x) {
+/* Number of eigenvalues of the tridiagonal (d, e) below x: sign changes of the Sturm
+ * sequence p_k = det(T_k - x I) by the three-term recurrence (multiplications only, so the
+ * dependent chain is short; rescaled to stay in range, signs are all that matter). */
+static int sturm_count(int m, const double *d, const double *e2, double x) {
     int c = 0;
-    double q = d[0] - x;
-    if (q < 0.0) c++;
+    double pm = 1.0, p = d[0] - x;
+    if (p == 0.0) p = -1e-300;
+    if (p < 0.0) c++;
     for (int i = 1; i < m; i++) {
-        if (q == 0.0) q = 1e-300;
-        q = d[i] - x - e[i - 1] * e[i - 1] / q;
-        if (q < 0.0) c++;
+        double pn = (d[i] - x) * p - e2[i - 1] * pm;
+        if (pn == 0.0) pn = (p > 0.0) ? -1e-300 : 1e-300; /* a zero counts as a sign change */
+        c += (pn < 0.0) != (p < 0.0);
+        pm = p;
+        p = pn;
+        double ap = fabs(p);
+        if (ap > 1e150 || ap < 1e-150) { /* rescale both (keeps the signs) */
+            double sc = 1.0 / ap;
+            p *= sc;
+            pm *= sc;
+        }
     }
     return c;
 }
 
-static double bisect_eig(int m, const double *d, const double *e, double lo, double hi, int k) {
-    /* the (k+1)-th smallest eigenvalue in [lo, hi], to 1e-10 relative */
-    for (int it = 0; it < 200; it++) {
-        double mid = 0.5 * (lo + hi);
-        if (!(mid > lo && mid < hi)) break;
-        if (hi - lo <= 1e-10 * fmax(fabs(lo), fabs(hi))) break;
-        if (sturm_count(m, d, e, mid) > k) hi = mid;
-        else lo = mid;
+/* the same for two shifts at once (independent chains in one loop: instruction-level
+ * parallelism) */
+static void sturm_count2(int m, const double *d, const double *e2, double x0, double x1, int *c0, int *c1) {
+    int n0 = 0, n1 = 0;
+    double pm0 = 1.0, p0 = d[0] - x0, pm1 = 1.0, p1 = d[0] - x1;
+    if (p0 == 0.0) p0 = -1e-300;
+    if (p1 == 0.0) p1 = -1e-300;
+    n0 += p0 < 0.0;
+    n1 += p1 < 0.0;
+    for (int i = 1; i < m; i++) {
+        double q0 = (d[i] - x0) * p0 - e2[i - 1] * pm0;
+        double q1 = (d[i] - x1) * p1 - e2[i - 1] * pm1;
+        if (q0 == 0.0) q0 = (p0 > 0.0) ? -1e-300 : 1e-300;
+        if (q1 == 0.0) q1 = (p1 > 0.0) ? -1e-300 : 1e-300;
+        n0 += (q0 < 0.0) != (p0 < 0.0);
+        n1 += (q1 < 0.0) != (p1 < 0.0);
+        pm0 = p0; p0 = q0;
+        pm1 = p1; p1 = q1;
+        double a0 = fabs(p0), a1 = fabs(p1);
+        if (a0 > 1e150 || a0 < 1e-150) { double sc = 1.0 / a0; p0 *= sc; pm0 *= sc; }
+        if (a1 > 1e150 || a1 < 1e-150) { double sc = 1.0 / a1; p1 *= sc; pm1 *= sc; }
     }
-    return 0.5 * (lo + hi);
+    *c0 = n0;
+    *c1 = n1;
+}
+
+/* smallest and largest eigenvalues by two bisections run side by side, each to 1e-10
+ * relative */
+static void bisect_extremes(int m, const double *d, const double *e2, double a0, double b0, double a1, double b1,
+                            double *lmin, double *lmax) {
+    for (int it = 0; it < 200; it++) {
+        double mid0 = 0.5 * (a0 + b0), mid1 = 0.5 * (a1 + b1);
+        int go0 = (b0 - a0 > 1e-10 * fmax(fabs(a0), fabs(b0))) && mid0 > a0 && mid0 < b0;
+        int go1 = (b1 - a1 > 1e-10 * fmax(fabs(a1), fabs(b1))) && mid1 > a1 && mid1 < b1;
+        if (!go0 && !go1) break;
+        int c0, c1;
+        if (go0 && go1) sturm_count2(m, d, e2, mid0, mid1, &c0, &c1);
+        else if (go0) c0 = sturm_count(m, d, e2, mid0), c1 = 0;
+        else c1 = sturm_count(m, d, e2, mid1), c0 = 0;
+        if (go0) { if (c0 > 0) b0 = mid0; else a0 = mid0; }
+        if (go1) { if (c1 > m - 1) b1 = mid1; else a1 = mid1; }
+    }
+    *lmin = 0.5 * (a0 + b0);
+    *lmax = 0.5 * (a1 + b1);
 }
 
 static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
@@ -632,9 +678,10 @@ static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
         dmin = fmin(dmin, d[i]);
         dmax = fmax(dmax, d[i]);
     }
-    double pad = 1e-14 * fmax(fabs(lo), fabs(hi)) + 1e-300;
-    *lmin = bisect_eig(m, d, e, fmax(lo, 0.0) - pad, dmin + pad, 0); /* C is PSD */
-    *lmax = bisect_eig(m, d, e, dmax - pad, hi + pad, m - 1);
+    double pad = 1e-14 * fmax(fabs(lo), fabs(hi)) + 1e-300, e2[NX];
+    for (int i = 0; i + 1 < m; i++) e2[i] = e[i] * e[i];
+    /* C is PSD: lambda_min in [0, min d], lambda_max in [max d, Gershgorin] */
+    bisect_extremes(m, d, e2, fmax(lo, 0.0) - pad, dmin + pad, dmax - pad, hi + pad, lmin, lmax);
 }
 
 /* qdd = z + J^+ (b - J z) with J^+ = J^T (J J^T)^-1, the exact pseudoinverse and the exact
