@@ -119,7 +119,8 @@ VARIABLES: tuple[Var, ...] = (
     Var("grasp_offsets_given", "Boolean", "parameter", "fixed", (), False, "",
         "false: capture the contact-to-object offsets at initialization; true: use grasp_offset"),
     Var("grasp_offset", "Real", "parameter", "fixed", ("nc6",), 0.0, "",
-        "per contact: object frame origin [m] and rotation vector [rad] relative to the contact frame"),
+        "per contact: object frame origin [m] and rotation vector [rad] relative to the contact frame "
+        "(point contacts: relative to the fingertip-triangle frame, whose orientation is meaningful)"),
     # ---- parameters: numerics and limits ------------------------------------------
     Var("pinv_sigma_min", "Real", "parameter", "tunable", (), 1e-3, "",
         "singular values of J_hat below this are damped (regularised pseudoinverse)", 0.0),
