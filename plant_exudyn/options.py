@@ -29,7 +29,7 @@ class PlantOptions:
 
     q0: np.ndarray
     qd0: np.ndarray
-    step_size: float = 2.5e-4
+    step_size: float | None = None
     solver: str = "auto"
     contact_stiffness: float = 1.0e4
     contact_damping: float = 300.0
@@ -48,6 +48,7 @@ class PlantOptions:
     seed: int | None = 0
     disturbance: Any = None
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    check_step_size: bool = True
 
 
 _NAMES = {f.name for f in fields(PlantOptions)}
@@ -116,12 +117,15 @@ def parse_options(robot: RobotModel, grasp: str, options: Mapping[str, Any]) -> 
         o.object_mass = 0.15
         r = 0.03
         o.object_inertia = np.eye(3) * 0.4 * o.object_mass * r * r
+        # fingertips weigh ~0.02 kg: the two-hand d = 300 N s/m would give |lambda| ~ 5e4 1/s
+        o.contact_stiffness, o.contact_damping = 2.0e3, 10.0
     for k, v in options.items():
         setattr(o, k, v)
     o.q0 = _finite_vec("q0", o.q0, n)
     o.qd0 = _finite_vec("qd0", o.qd0, n)
-    o.step_size = _scalar("step_size", o.step_size, positive=True)
-    if o.step_size > 0.01:
+    if o.step_size is not None:
+        o.step_size = _scalar("step_size", o.step_size, positive=True)
+    if o.step_size is not None and o.step_size > 0.01:
         raise ValueError(f"option 'step_size' = {o.step_size} s is too large for the contact dynamics; use <= 0.01 s")
     if o.solver not in SOLVERS:
         raise ValueError(f"option 'solver' = {o.solver!r}: use one of {SOLVERS}")
@@ -175,4 +179,6 @@ def parse_options(robot: RobotModel, grasp: str, options: Mapping[str, Any]) -> 
         raise ValueError(f"option 'seed': need a non-negative integer or None, got {o.seed!r}")
     o.disturbance = make_disturbance(o.disturbance)
     o.gravity = _finite_vec("gravity", o.gravity, 3)
+    if not isinstance(o.check_step_size, (bool, np.bool_)):
+        raise ValueError(f"option 'check_step_size': need True or False, got {o.check_step_size!r}")
     return o

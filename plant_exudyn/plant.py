@@ -31,6 +31,7 @@ from .errors import PlantError
 from .flexible import add_beam
 from .options import PlantOptions, parse_options
 from .sensors import SensorModel
+from .stability import AUTO_HLAMBDA, BASE_STEP, RK4_LIMIT, max_eigenvalue
 from .tree import contact_frames, tree_data
 
 __all__ = ["Plant", "build_plant", "GRASPS"]
@@ -207,6 +208,20 @@ class Plant:
     def _init_solver(self) -> None:
         exu, o, mbs = self._exu, self.options, self._mbs
         mbs.Assemble()
+        self.max_eigenvalue = float("nan")
+        if o.solver == "rk4" and (o.check_step_size or o.step_size is None):
+            lam = max_eigenvalue(mbs)
+            self.max_eigenvalue = lam
+            if o.step_size is None:
+                # largest divisor of the base step with h * |lambda| <= AUTO_HLAMBDA (margin ~2.8x)
+                o.step_size = BASE_STEP / max(1, math.ceil(BASE_STEP * lam / AUTO_HLAMBDA))
+            elif o.step_size * lam > RK4_LIMIT:
+                raise ValueError(
+                    f"option 'step_size' = {o.step_size:g} s is beyond the RK4 stability limit of this plant "
+                    f"(max |eigenvalue| {lam:.4g} 1/s at q0): use step_size <= {RK4_LIMIT / lam:.3g} s, softer contact "
+                    f"damping/stiffness, solver='generalized_alpha', or check_step_size=False")
+        if o.step_size is None:
+            o.step_size = BASE_STEP
         s = exu.SimulationSettings()
         s.timeIntegration.numberOfSteps = 1
         s.timeIntegration.endTime = o.step_size

@@ -61,7 +61,7 @@ def test_exudyn_kinematics_matches_pinocchio_fk():
             np.testing.assert_allclose(pos, data.oMf[fid].translation, atol=1e-12)
             np.testing.assert_allclose(R, data.oMf[fid].rotation, atol=1e-12)
         # the Exudyn markers of a plant with object at that pose
-        p2 = build_plant("two_arm_humanoid", "two_hand", q0=q)
+        p2 = build_plant("two_arm_humanoid", "two_hand", q0=q, check_step_size=False)
         for (cs, m0, m1), (R, pos) in zip(p2._contacts, ours):
             np.testing.assert_allclose(p2.mbs.GetMarkerOutput(m0, exu.OutputVariableType.Position), pos, atol=1e-12)
             np.testing.assert_allclose(
@@ -252,9 +252,13 @@ def test_bad_robot_grasp_and_inputs():
     assert p.time == 0.0  # nothing advanced
 
 
+def test_step_size_beyond_rk4_limit_is_rejected():
+    with pytest.raises(ValueError, match="step_size"):
+        build_plant("two_arm_humanoid", "two_hand", step_size=2e-3)
+
+
 def test_divergence_raises_plant_error():
-    p = build_plant("two_arm_humanoid", "two_hand", step_size=5e-3, contact_damping=0.0, contact_rot_damping=0.0,
-                    contact_rot_stiffness=1e6)
+    p = build_plant("two_arm_humanoid", "two_hand", step_size=5e-3, check_step_size=False)
     with pytest.raises(PlantError, match=r"t = .*s:"):
         for _ in range(2000):
             p.step(np.full(14, 50.0), 5e-3)
