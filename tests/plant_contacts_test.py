@@ -1,0 +1,136 @@
+"""Contacts, disturbances and sensors of the Exudyn plant.
+
+Oracles: statics of springs in parallel (deflection F / (n k)), Newton's law for the object
+(sum of contact forces = -(m g + F)), the filter/noise recursions recomputed from a noise-free
+twin plant.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from plant_exudyn import build_plant
+
+HOLD = (2e4, 60.0)  # stiff joint PD hold about q0 (stable with the automatic RK4 step)
+
+
+def _settle(p, n):
+    for _ in range(n):
+        p.step(np.zeros(p.nq), 5e-4)
+    return p.measure()
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_two_hand_static_deflection(axis):
+    """Force F at the object COM, zero gravity, held arms: each hand spring deflects by F / (2 k)."""
+    F = np.zeros(6)
+    F[axis] = 20.0
+    k = 1e4
+    p = build_plant("two_arm_humanoid", "two_hand", gravity=[0, 0, 0], joint_pd=HOLD, disturbance=lambda t: F)
+    m = _settle(p, 2000)
+    f = m["f"].reshape(2, 6)
+    dx = m["contact_deflection"].reshape(2, 6)
+    np.testing.assert_allclose(f[0, :3] + f[1, :3], -F[:3], atol=1e-3)
+    err = np.abs(dx[:, axis] - F[axis] / (2 * k)) / (F[axis] / (2 * k))
+    print(f"axis {axis}: deflections {dx[:, axis]}, predicted {F[axis] / (2 * k)}, relative error {err}")
+    assert np.all(err < 0.02)
+    dv = m["contact_velocity"].reshape(2, 6)
+    # the spring-damper law with the documented parameters (translation; rotation is small-angle)
+    np.testing.assert_allclose(f[:, :3], -k * dx[:, :3] - 300.0 * dv[:, :3], atol=1e-9)
+    np.testing.assert_allclose(f[:, 3:], -100.0 * dx[:, 3:] - 2.0 * dv[:, 3:], atol=1e-5)
+
+
+def test_disturbance_schedule_piecewise_constant():
+    """Nothing before t_start; after it the object accelerates as F / m_total would start."""
+    sched = [(0.01, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), (0.02, [0.0, 50.0, 0.0, 0.0, 0.0, 0.0])]
+    p = build_plant("two_arm_humanoid", "two_hand", gravity=[0, 0, 0], disturbance=sched)
+    for _ in range(40):  # to t = 0.02
+        p.step(np.zeros(14), 5e-4)
+    m = p.measure()
+    np.testing.assert_allclose(m["object_velocity"], 0.0, atol=1e-12)
+    p.step(np.zeros(14), 5e-4)
+    p.step(np.zeros(14), 5e-4)
+    v = p.measure()["object_velocity"]
+    # 1 ms after the step the object moved along +y only (the hands have not reacted much yet)
+    assert v[1] > 0.5 * 50.0 / 2.0 * 1e-3
+    assert abs(v[0]) < 1e-6 * abs(v[1]) + 1e-12
+
+
+def test_torque_disturbance_rotates_the_object():
+    p = build_plant("two_arm_humanoid", "two_hand", gravity=[0, 0, 0], joint_pd=HOLD,
+                    disturbance=lambda t: np.array([0, 0, 0, 0.0, 0.0, 1.0]))
+    m = _settle(p, 1200)
+    f = m["f"].reshape(2, 6)
+    c = m["object_position"]
+    # the contact wrenches balance the torque about the COM
+    from fmu_controller.robot import load_robot
+    from plant_exudyn.tree import contact_frames
+
+    frames = contact_frames(load_robot("two_arm_humanoid"), m["q"])
+    mom = sum(f[i, 3:] + np.cross(frames[i][1] + m["contact_deflection"][6 * i:6 * i + 3] - c, f[i, :3]) for i in range(2))
+    np.testing.assert_allclose(mom, [0.0, 0.0, -1.0], atol=2e-3)
+
+
+def test_bias_noise_filter_recomputed_from_twin():
+    """The sensor model equals the documented recursion applied to a noise-free twin plant."""
+    T, std, bias, seed = 0.003, 0.2, 0.5, 5
+    clean = build_plant("two_arm_humanoid", "two_hand")
+    noisy = build_plant("two_arm_humanoid", "two_hand", noise={"f": std}, bias={"f": bias, "q": 0.01},
+                        filter_time_constant={"f": T}, seed=seed)
+    rng = np.random.default_rng(seed)
+    y = clean.measure()["f"] + bias + std * rng.standard_normal(12)  # first sample at t = 0
+    np.testing.assert_allclose(noisy.measure()["f"], y, atol=1e-12)
+    a = 1 - np.exp(-5e-4 / T)
+    for _ in range(30):
+        clean.step(np.zeros(14), 5e-4)
+        noisy.step(np.zeros(14), 5e-4)
+        mc = clean.measure()
+        raw = mc["f"] + bias + std * rng.standard_normal(12)
+        y = y + a * (raw - y)
+        mn = noisy.measure()
+        np.testing.assert_allclose(mn["f"], y, atol=1e-9)
+        np.testing.assert_allclose(mn["q"], mc["q"] + 0.01, atol=1e-12)
+        np.testing.assert_allclose(mn["object_position"], mc["object_position"], atol=1e-12)  # truth untouched
+    # measure() twice gives the same sample
+    np.testing.assert_array_equal(noisy.measure()["f"], noisy.measure()["f"])
+
+
+def test_contact_velocity_is_relative_motion():
+    p = build_plant("two_arm_humanoid", "two_hand", gravity=[0, 0, 0], qd0=np.full(14, 0.2))
+    m = p.measure()
+    # at t = 0 the object is at rest and the hands move: relative velocity = -hand velocity
+    import exudyn as exu
+
+    for i, (_, m0, _) in enumerate(p._contacts):
+        vh = p.mbs.GetMarkerOutput(m0, exu.OutputVariableType.Velocity)
+        np.testing.assert_allclose(m["contact_velocity"][6 * i:6 * i + 3], -vh, atol=1e-12)
+    # the damping force equals -d * relative velocity (no deflection yet)
+    f = m["f"].reshape(2, 6)
+    dv = m["contact_velocity"].reshape(2, 6)
+    np.testing.assert_allclose(f[:, :3], -300.0 * dv[:, :3], atol=1e-9)
+    np.testing.assert_allclose(f[:, 3:], -2.0 * dv[:, 3:], atol=1e-9)
+
+
+# ---------------------------------------------------------------------------- three fingers
+
+def test_three_finger_hand_holds_sphere():
+    p = build_plant("three_finger_hand", "three_finger", joint_pd=(2.0, 0.01))
+    assert p.nx == 9 and p.nq == 12
+    np.testing.assert_allclose(p.q0, [0, -0.25, 0.45, 0.5485] * 3, atol=1e-12)  # documented in the URDF
+    m0 = p.measure()
+    np.testing.assert_allclose(m0["object_position"], [0.0, 0.0, 0.104729], atol=2e-6)
+    np.testing.assert_allclose(m0["f"], 0.0, atol=1e-12)
+    m = _settle(p, 3000)
+    f = m["f"].reshape(3, 3)
+    print("three-finger: sum of contact forces", f.sum(axis=0), "object velocity", m["object_velocity"])
+    np.testing.assert_allclose(f.sum(axis=0), [0.0, 0.0, 0.15 * 9.81], atol=2e-3)
+    dx = m["contact_deflection"].reshape(3, 3)
+    dv = m["contact_velocity"].reshape(3, 3)
+    np.testing.assert_allclose(f, -2e3 * dx - 10.0 * dv, atol=1e-9)
+
+
+def test_three_finger_rejects_flexible_and_two_hand():
+    with pytest.raises(ValueError, match="object"):
+        build_plant("three_finger_hand", "three_finger", object="flexible")
+    with pytest.raises(ValueError, match="grasp"):
+        build_plant("three_finger_hand", "two_hand")
