@@ -49,6 +49,7 @@ class PlantOptions:
     disturbance: Any = None
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     check_step_size: bool = True
+    solver_settings: Mapping | None = None
 
 
 _NAMES = {f.name for f in fields(PlantOptions)}
@@ -179,6 +180,9 @@ def parse_options(robot: RobotModel, grasp: str, options: Mapping[str, Any]) -> 
         raise ValueError(f"option 'seed': need a non-negative integer or None, got {o.seed!r}")
     o.disturbance = make_disturbance(o.disturbance)
     o.gravity = _finite_vec("gravity", o.gravity, 3)
+    if o.solver_settings is not None and not isinstance(o.solver_settings, Mapping):
+        raise ValueError("option 'solver_settings': give a dict of dotted exu.SimulationSettings paths -> values, "
+                         "e.g. {'linearSolver.solverType': exu.LinearSolverType.EigenDense}")
     if not isinstance(o.check_step_size, (bool, np.bool_)):
         raise ValueError(f"option 'check_step_size': need True or False, got {o.check_step_size!r}")
     return o

@@ -92,6 +92,8 @@ class Plant:
         self._build()
         self._tau = np.zeros(self.nq)
         self._t = 0.0
+        self._version = 0  # bumped whenever the state changes (cache key of the contact outputs)
+        self._cache = None
         self.sensors = SensorModel({"q": self.nq, "qd": self.nq, "f": self.nx}, opts.noise, opts.bias,
                                    opts.filter_time_constant, opts.seed)
         self._init_solver()
@@ -243,6 +245,15 @@ class Plant:
             s.timeIntegration.newton.useModifiedNewton = True
             s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
             solver = exu.MainSolverImplicitSecondOrder()
+        for path, val in (o.solver_settings or {}).items():
+            obj, parts = s, str(path).split(".")
+            try:
+                for name in parts[:-1]:
+                    obj = getattr(obj, name)
+                getattr(obj, parts[-1])
+                setattr(obj, parts[-1], val)
+            except (AttributeError, TypeError) as exc:
+                raise ValueError(f"option 'solver_settings': cannot set {path!r} = {val!r} on exu.SimulationSettings: {exc}") from exc
         self._sims, self._solver = s, solver
         try:
             ok = solver.InitializeSolver(mbs, s)
@@ -287,6 +298,7 @@ class Plant:
             self._tau = tau.copy()
         dist = self.options.disturbance if self._has_object else None
         t0 = self._t
+        self._version += 1
         chunks = [(t0 + i * hs, hs, 1) for i in range(nsub)] if dist is not None else [(t0, dt, nsub)]
         for (ts, span, ns) in chunks:
             if dist is not None:
@@ -305,6 +317,7 @@ class Plant:
             if not ok:
                 raise PlantError(ts, f"Exudyn solver step failed: {solver.GetErrorString() or 'no convergence'}")
         self._t = t0 + dt
+        self._version += 1
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
@@ -326,8 +339,11 @@ class Plant:
 
     def _contact_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Contact wrenches on the object, deflections and relative velocities (world frame)."""
+        if self._cache is not None and self._cache[0] == self._version:
+            return self._cache[1]
         nx = self.nx
         f, dx, dv = np.zeros(nx), np.zeros(nx), np.zeros(nx)
+        self._cache = (self._version, (f, dx, dv))
         if not self._has_object:
             return f, dx, dv
         mbs, OV = self._mbs, self._OV
@@ -373,7 +389,7 @@ class Plant:
         mbs, OV = self._mbs, self._OV
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
-        f, dx, dv = self._contact_data()
+        f, dx, dv = (a.copy() for a in self._contact_data())
         true = {"q": x[: self.nq], "qd": v[: self.nq], "f": f}
         meas = self.sensors.apply(true) if self.sensors.active else {k: np.array(val) for k, val in true.items()}
         if self._has_object:
@@ -404,6 +420,7 @@ class Plant:
         if nq != self.nq or len(sysst) != len(cur) or any(len(a) != len(b) for a, b in zip(sysst, cur)):
             raise ValueError("state: sizes do not match this plant (was it saved from a different plant?)")
         self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
+        self._version += 1
         self._t = t
         self._tau = np.array(tau, dtype=float)
         self._mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
