@@ -108,6 +108,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f"cosim: {exc}", file=sys.stderr)
         return 1
+    except Exception as exc:  # FMUError (missing/incompatible FMU) and plant construction errors
+        from .fmu_io import FMUError
+
+        if isinstance(exc, FMUError) or type(exc).__name__ == "PlantError":
+            print(f"cosim: {exc}", file=sys.stderr)
+            return 1
+        raise
 
 
 if __name__ == "__main__":  # pragma: no cover

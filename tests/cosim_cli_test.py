@@ -41,3 +41,8 @@ def test_typo_exits_nonzero_with_key_and_file(tmp_path, capsys):
 def test_python_m_cosim():
     r = subprocess.run([sys.executable, "-m", "cosim", "scenarios"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and "object-push" in r.stdout
+
+
+def test_missing_fmu_is_a_clear_error(tmp_path, capsys):
+    assert main(["run", "object-push", "--out", str(tmp_path), "--fmu", str(tmp_path / "nope.fmu")]) == 1
+    assert "controller FMU not found" in capsys.readouterr().err
