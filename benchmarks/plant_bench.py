@@ -28,10 +28,13 @@ import exudyn as exu  # noqa: E402
 
 from plant_exudyn import build_plant  # noqa: E402
 
+#: joint PD hold about q0, like the controller's joint stiffness/damping of the paper experiment
+HOLD = (600.0, 20.0)
+
 CONFIGS = {
     "rk4 h=0.25ms (default)": dict(solver="rk4", step_size=2.5e-4),
     "rk4 h=0.125ms": dict(solver="rk4", step_size=1.25e-4),
-    "rk4 h=0.5ms": dict(solver="rk4", step_size=5e-4),
+    "rk4 h=0.5ms (stability check off)": dict(solver="rk4", step_size=5e-4, check_step_size=False),
     "rk4 h=0.25ms massMatrixInversePerBody": dict(
         solver="rk4", step_size=2.5e-4,
         solver_settings={"timeIntegration.explicitIntegration.computeMassMatrixInversePerBody": True}),
@@ -58,7 +61,7 @@ def time_macro(opts: dict, dt: float, n: int, repeats: int) -> tuple[float, floa
     """Median wall time per macro step (s) and the internal step size used."""
     runs = []
     for _ in range(repeats):
-        p = build_plant("two_arm_humanoid", "two_hand", joint_pd=(2e4, 60.0), **opts)
+        p = build_plant("two_arm_humanoid", "two_hand", joint_pd=HOLD, **opts)
         taus = _torques(n, p.nq)
         t0 = time.perf_counter()
         for k in range(n):
@@ -71,12 +74,13 @@ def time_measure(n: int) -> float:
     p = build_plant("two_arm_humanoid", "two_hand")
     t0 = time.perf_counter()
     for _ in range(n):
+        p._version += 1  # defeat the per-step cache: the cost of the first measure() after a step
         p.measure()
     return (time.perf_counter() - t0) / n
 
 
 def accuracy(opts: dict, ref_q: np.ndarray, n: int) -> float:
-    p = build_plant("two_arm_humanoid", "two_hand", joint_pd=(2e4, 60.0), **opts)
+    p = build_plant("two_arm_humanoid", "two_hand", joint_pd=HOLD, **opts)
     taus = _torques(n, p.nq)
     for k in range(n):
         p.step(taus[k], 5e-4)
@@ -89,9 +93,9 @@ def main() -> None:
     args = ap.parse_args()
     n, rep = (400, 3) if args.quick else (2000, 5)
     n_acc = 1000  # 0.5 s
-    print(f"Exudyn {exu.__version__}, module {exu.__name__} ({'fast' if 'fast' in str(exu.exudynCPP) else 'standard'} build)"
-          if hasattr(exu, "exudynCPP") else f"Exudyn {exu.__version__}")
-    ref = build_plant("two_arm_humanoid", "two_hand", joint_pd=(2e4, 60.0), solver="rk4", step_size=2.5e-5)
+    fast = "exudyn.exudynCPPfast" in sys.modules
+    print(f"Exudyn {exu.__version__}, {'fast (exudynCPPfast)' if fast else 'standard (exudynCPP)'} build")
+    ref = build_plant("two_arm_humanoid", "two_hand", joint_pd=HOLD, solver="rk4", step_size=2.5e-5)
     taus = _torques(n_acc, ref.nq)
     for k in range(n_acc):
         ref.step(taus[k], 5e-4)
@@ -113,7 +117,7 @@ def main() -> None:
         robot = kw.pop("robot")
         runs = []
         for _ in range(rep):
-            p = build_plant(robot, joint_pd=(2e4, 60.0) if robot == "two_arm_humanoid" else (2.0, 0.01), **kw)
+            p = build_plant(robot, joint_pd=HOLD if robot == "two_arm_humanoid" else (0.5, 0.005), **kw)
             t0 = time.perf_counter()
             for _ in range(n // 2):
                 p.step(np.zeros(p.nq), 5e-4)
