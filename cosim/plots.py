@@ -72,6 +72,8 @@ def write_plots(result: Any, out_dir: str | Path) -> list[Path]:
     if result.scenario is not None:
         kj = result.scenario.controller.get("Kj")
     cmd = [i for i, v in enumerate(kj) if v != 0] if kj is not None else []
+    moved = [i for i in cmd if len(t) and abs(qref[-1, i] - q[0, i]) > 1e-6]
+    cmd = moved or cmd  # bold: joints with stiffness whose reference differs from the start pose
     fig, ax = plt.subplots(figsize=(9, 6))
     cmap = plt.get_cmap("tab20")
     for i in range(nq):
