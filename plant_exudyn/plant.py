@@ -307,6 +307,7 @@ class Plant:
                 w = dist(ts)
                 mbs.SetLoadParameter(self._load_f, "loadVector", w[:3])
                 mbs.SetLoadParameter(self._load_t, "loadVector", w[3:])
+            it.startTime = ts  # harmless for SolveSteps; keeps every solver variant on the plant's clock
             it.currentTime = ts
             it.endTime = ts + span
             it.currentStepSize = span / ns
@@ -406,8 +407,30 @@ class Plant:
                     contact_deflection=dx, contact_velocity=dv)
         return meas
 
+    def _restart(self) -> None:
+        """Re-initialize the implicit solver at the current state (consistent accelerations)."""
+        mbs = self._mbs
+        mbs.systemData.SetSystemState(mbs.systemData.GetSystemState(), configuration=self._exu.ConfigurationType.Initial)
+        self._sims.timeIntegration.startTime = self._t
+        try:
+            ok = self._solver.InitializeSolver(mbs, self._sims)
+        except Exception as exc:  # noqa: BLE001
+            raise PlantError(self._t, f"solver restart failed: {exc}") from exc
+        if not ok:
+            raise PlantError(self._t, f"solver restart failed: {self._solver.GetErrorString()}")
+
     def get_state(self) -> dict[str, Any]:
-        """Everything needed for an exact continuation (copies): time, coordinates, sensors."""
+        """Everything needed for an exact continuation (copies): time, coordinates, sensors.
+
+        With the explicit RK4 solver this has no side effect.  The generalized-alpha solver also
+        carries algorithmic accelerations and a reused Newton Jacobian that Exudyn cannot set
+        from outside; there ``get_state`` restarts the integrator at the current state (as
+        ``set_state`` does), so that the continuation after ``set_state`` is exact.  The restart
+        perturbs the trajectory by the integrator's own error (measured ~2e-6 rad in q after
+        25 ms).
+        """
+        if self.options.solver == "generalized_alpha":
+            self._restart()
         st = self._mbs.systemData.GetSystemState()
         return {"time": self._t, "system": [np.array(a, dtype=float) for a in st], "tau": self._tau.copy(),
                 "sensors": self.sensors.get_state(), "nq": self.nq}
@@ -427,6 +450,8 @@ class Plant:
         self._tau = np.array(tau, dtype=float)
         self._mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
         self.sensors.set_state(state["sensors"])
+        if self.options.solver == "generalized_alpha":
+            self._restart()
 
     # ------------------------------------------------------------------ helpers for tests/benchmarks
     @property

@@ -147,9 +147,10 @@ def test_energy_conservation_free_swing(obj):
     assert drift < 5e-3 * kmax
 
 
-def test_restore_reproduces_trajectory():
+@pytest.mark.parametrize("solver", ["rk4", "generalized_alpha"])
+def test_restore_reproduces_trajectory(solver):
     p = build_plant("two_arm_humanoid", "two_hand", noise={"f": 0.5, "q": 1e-4}, seed=11,
-                    filter_time_constant={"f": 0.002})
+                    filter_time_constant={"f": 0.002}, solver=solver)
     rng = np.random.default_rng(0)
     taus = rng.normal(0, 5, (80, ROBOT.nq))
     for t in taus[:20]:
@@ -166,12 +167,31 @@ def test_restore_reproduces_trajectory():
         p.step(t, 5e-4)
         v = np.concatenate([p.measure()[k].ravel() for k in ("q", "qd", "f", "object_position", "object_R")])
         err = max(err, float(np.max(np.abs(v - r))))
-    print(f"restore max abs error: {err:.3e}")
+    print(f"restore max abs error ({solver}): {err:.3e}")
     assert err <= 1e-12
     assert p.time == t_end
     # the state is a copy: stepping does not change it
     p.set_state(s)
     assert p.time == s["time"]
+
+
+def test_restore_to_another_plant_at_later_time():
+    """A second plant restored at t > 0 continues exactly like the first (steps cover only dt)."""
+    a = build_plant("two_arm_humanoid", "two_hand")
+    b = build_plant("two_arm_humanoid", "two_hand")
+    for _ in range(100):
+        a.step(np.ones(14), 5e-4)
+    b.set_state(a.get_state())
+    for _ in range(50):
+        a.step(np.ones(14), 5e-4)
+        b.step(np.ones(14), 5e-4)
+    assert a.time == b.time
+    np.testing.assert_array_equal(a.measure()["q"], b.measure()["q"])
+    # and against a plant that never restored: same trajectory as a
+    c = build_plant("two_arm_humanoid", "two_hand")
+    for _ in range(150):
+        c.step(np.ones(14), 5e-4)
+    np.testing.assert_array_equal(a.measure()["qd"], c.measure()["qd"])
 
 
 def test_weight_sign_convention():
