@@ -270,6 +270,16 @@ class Plant:
         """Simulation time in s."""
         return self._t
 
+    @property
+    def step_size(self) -> float:
+        """Internal integration step in s (the automatic choice when ``step_size`` was not given)."""
+        return float(self.options.step_size)
+
+    @property
+    def internal_step(self) -> float:
+        """Alias of :attr:`step_size` (the name ``cosim.linearize`` looks for)."""
+        return self.step_size
+
     def step(self, tau: np.ndarray, dt: float) -> None:
         """Advance by ``dt`` with the joint torques ``tau`` held constant.
 
