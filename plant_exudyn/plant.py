@@ -92,6 +92,7 @@ class Plant:
         self._build()
         self._tau = np.zeros(self.nq)
         self._t = 0.0
+        self._clock = [0.0, None, 0]  # [anchor time, repeated dt, count]
         self._version = 0  # bumped whenever the state changes (cache key of the contact outputs)
         self._cache = None
         self.sensors = SensorModel({"q": self.nq, "qd": self.nq, "f": self.nx}, opts.noise, opts.bias,
@@ -329,7 +330,12 @@ class Plant:
                 raise PlantError(ts, f"Exudyn solver raised: {exc}") from exc
             if not ok:
                 raise PlantError(ts, f"Exudyn solver step failed: {solver.GetErrorString() or 'no convergence'}")
-        self._t = t0 + dt
+        # time as anchor + n * dt while dt repeats: t_k = k H exactly, no accumulated rounding
+        if dt == self._clock[1]:
+            self._clock[2] += 1
+        else:
+            self._clock = [t0, dt, 1]
+        self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
@@ -442,7 +448,8 @@ class Plant:
         if self.options.solver == "generalized_alpha":
             self._restart()
         st = self._mbs.systemData.GetSystemState()
-        return {"time": self._t, "system": [np.array(a, dtype=float) for a in st], "tau": self._tau.copy(),
+        return {"time": self._t, "clock": list(self._clock), "system": [np.array(a, dtype=float) for a in st],
+                "tau": self._tau.copy(),
                 "sensors": self.sensors.get_state(), "nq": self.nq}
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -457,6 +464,8 @@ class Plant:
         self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
         self._version += 1
         self._t = t
+        clock = state.get("clock")
+        self._clock = list(clock) if clock is not None and len(clock) == 3 else [t, None, 0]
         self._tau = np.array(tau, dtype=float)
         self._mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
         self.sensors.set_state(state["sensors"])

@@ -175,6 +175,15 @@ def test_restore_reproduces_trajectory(solver):
     assert p.time == s["time"]
 
 
+def test_time_is_k_times_dt():
+    p = build_plant("two_arm_humanoid", "two_hand", object="none")
+    for k in range(1, 2001):
+        p.step(np.zeros(14), 5e-4)
+    assert p.time == 2000 * 5e-4
+    p.step(np.zeros(14), 1e-3)
+    assert p.time == 2000 * 5e-4 + 1e-3
+
+
 def test_restore_to_another_plant_at_later_time():
     """A second plant restored at t > 0 continues exactly like the first (steps cover only dt)."""
     a = build_plant("two_arm_humanoid", "two_hand")
