@@ -435,6 +435,15 @@ class Plant:
         if not ok:
             raise PlantError(self._t, f"solver restart failed: {self._solver.GetErrorString()}")
 
+    def object_node_positions(self) -> np.ndarray:
+        """World positions of the flexible object's beam nodes, first to last (``(n+1, 3)``).
+
+        For the rigid object: its COM as a single row; without object: an empty ``(0, 3)`` array.
+        """
+        OV = self._OV
+        nodes = self._obj_nodes if self._obj_nodes else ([self._obj_node] if self._has_object else [])
+        return np.array([self._mbs.GetNodeOutput(n, OV.Position) for n in nodes], dtype=float).reshape(-1, 3)
+
     def get_state(self) -> dict[str, Any]:
         """Everything needed for an exact continuation (copies): time, coordinates, sensors.
 

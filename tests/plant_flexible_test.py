@@ -65,6 +65,11 @@ def test_flexible_object_held_under_gravity():
     print("flexible: sum of contact forces", f[0, :3] + f[1, :3], "mid-node sag", m["object_position"][2] + 0.4)
     np.testing.assert_allclose(f[0, :3] + f[1, :3], [0.0, 0.0, 2.0 * 9.81], atol=5e-3)
     assert m["object_position"][2] < -0.4  # it sags
+    nodes = p.object_node_positions()
+    assert nodes.shape == (5, 3)
+    np.testing.assert_allclose(nodes[2], m["object_position"], atol=1e-15)
+    # the beam bends: the centre sits below the straight line through the end nodes
+    assert nodes[2, 2] < 0.5 * (nodes[0, 2] + nodes[4, 2]) - 1e-5
 
 
 def test_flexible_option_validation():

@@ -228,6 +228,24 @@ def test_weight_sign_convention():
     np.testing.assert_allclose(f[:, 3:], -100.0 * dx[:, 3:], rtol=2e-2, atol=2e-3)
 
 
+def test_object_twist_is_world_frame_by_finite_differences():
+    p = build_plant("two_arm_humanoid", "two_hand", qd0=np.linspace(-0.5, 0.5, 14), object_inertia=[0.004, 0.008, 0.012])
+    for _ in range(100):
+        p.step(np.zeros(14), 5e-4)
+    m0 = p.measure()
+    h = 1e-6
+    p.step(np.zeros(14), h)
+    m1 = p.measure()
+    W = (m1["object_R"] - m0["object_R"]) @ m0["object_R"].T / h
+    np.testing.assert_allclose([W[2, 1], W[0, 2], W[1, 0]], 0.5 * (m0["object_omega"] + m1["object_omega"]), atol=1e-5)
+    np.testing.assert_allclose((m1["object_position"] - m0["object_position"]) / h,
+                               0.5 * (m0["object_velocity"] + m1["object_velocity"]), atol=1e-6)
+    np.testing.assert_allclose((m1["q"] - m0["q"]) / h, 0.5 * (m0["qd"] + m1["qd"]), atol=1e-6)
+    # contact deflection rate = relative velocity
+    np.testing.assert_allclose((m1["contact_deflection"][:3] - m0["contact_deflection"][:3]) / h,
+                               0.5 * (m0["contact_velocity"][:3] + m1["contact_velocity"][:3]), atol=1e-6)
+
+
 def test_joint_friction_dissipates():
     p = build_plant("two_arm_humanoid", "two_hand", object="none", joint_friction=2.0, qd0=np.ones(ROBOT.nq),
                     gravity=[0, 0, 0])
