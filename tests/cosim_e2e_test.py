@@ -52,3 +52,12 @@ def test_sweep_two_runs_on_dask(tmp_path):
     assert len(lines) == 3 and lines[0].startswith("controller.kP,run_dir,status")
     for i in range(2):
         assert (tmp_path / f"run_{i}" / "summary.json").is_file()
+
+
+def test_cli_sweep(tmp_path):
+    r = cosim("sweep", "object-push", "--param", "simulation.macro_step=0.0005,0.00025", "--out", str(tmp_path),
+              "--t-end", "0.02", "--scheduler", "processes")
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((tmp_path / "sweep.json").read_text())["runs"]
+    assert [row["simulation.macro_step"] for row in rows] == [0.0005, 0.00025]
+    assert all(row["status"] == "ok" for row in rows)
