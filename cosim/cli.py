@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
     s.add_argument("--scheduler", choices=("distributed", "processes", "threads", "sync"), default="distributed",
                    help="Dask scheduler (default: a LocalCluster)")
+    from .linear_scenario import add_linearize_parser
+
+    add_linearize_parser(sub)
     return p
 
 
@@ -69,6 +72,10 @@ def _parse_param(text: str) -> tuple[str, list]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cosim`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
+    if args.command == "linearize":
+        from .linear_scenario import linearize_command
+
+        return linearize_command(args)
     from .scenario import ScenarioError
 
     if args.command == "scenarios":
