@@ -32,12 +32,12 @@ from plant_exudyn import build_plant  # noqa: E402
 HOLD = (600.0, 20.0)
 
 CONFIGS = {
-    "rk4 h=0.25ms (default)": dict(solver="rk4", step_size=2.5e-4),
+    "rk4 h=0.25ms per-body inverse (default)": dict(solver="rk4", step_size=2.5e-4),
     "rk4 h=0.125ms": dict(solver="rk4", step_size=1.25e-4),
     "rk4 h=0.5ms (stability check off)": dict(solver="rk4", step_size=5e-4, check_step_size=False),
-    "rk4 h=0.25ms massMatrixInversePerBody": dict(
+    "rk4 h=0.25ms global mass matrix": dict(
         solver="rk4", step_size=2.5e-4,
-        solver_settings={"timeIntegration.explicitIntegration.computeMassMatrixInversePerBody": True}),
+        solver_settings={"timeIntegration.explicitIntegration.computeMassMatrixInversePerBody": False}),
     "gen-alpha h=0.25ms sparse modNewton": dict(solver="generalized_alpha", step_size=2.5e-4),
     "gen-alpha h=0.5ms sparse modNewton": dict(solver="generalized_alpha", step_size=5e-4),
     "gen-alpha h=0.25ms EXUdense modNewton": dict(

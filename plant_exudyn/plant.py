@@ -238,7 +238,7 @@ class Plant:
             s.timeIntegration.solverType = exu.DynamicSolverType.RK44
             s.timeIntegration.explicitIntegration.computeEndOfStepAccelerations = False
             s.timeIntegration.explicitIntegration.useLieGroupIntegration = True
-            # tree and object inverted separately: same result, ~10 % faster (benchmarks/plant_bench.py)
+            # tree and object inverted separately: same result, 0-10 % faster (benchmarks/plant_bench.py)
             s.timeIntegration.explicitIntegration.computeMassMatrixInversePerBody = True
             s.linearSolver.solverType = exu.LinearSolverType.EXUdense
             solver = exu.MainSolverExplicit()
