@@ -144,12 +144,14 @@ class Plant:
         self.object_R0, self.object_p0 = Ro, c
         k, d, kr, dr = o.contact_stiffness, o.contact_damping, o.contact_rot_stiffness, o.contact_rot_damping
 
+        if o.object_length is not None and self.grasp == "two_hand":
+            L = float(np.linalg.norm(frames[1][1] - frames[0][1]))
+            if abs(o.object_length - L) > 1e-3:
+                raise ValueError(f"option 'object_length' = {o.object_length} m differs from the distance between the "
+                                 f"contacts at q0 ({L:.4f} m); the object spans the contacts (change q0 instead)")
         if o.object == "flexible":
             p1, p2 = frames[0][1], frames[1][1]
             L = float(np.linalg.norm(p2 - p1))
-            if o.object_length is not None and abs(o.object_length - L) > 1e-3:
-                raise ValueError(f"option 'object_length' = {o.object_length} m differs from the distance between the "
-                                 f"contacts at q0 ({L:.4f} m); the beam spans the contacts")
             ex = (p2 - p1) / L
             ez = Ro[:, 2] - np.dot(Ro[:, 2], ex) * ex
             if np.linalg.norm(ez) < 1e-6:

@@ -272,6 +272,9 @@ def test_joint_friction_dissipates():
     (dict(beam={"foo": 1}), "beam"),
     (dict(joint_pd=5.0), "joint_pd"),
     (dict(gravity=[0, 0]), "gravity"),
+    (dict(object_length=0.3), "object_length"),
+    (dict(seed=-1), "seed"),
+    (dict(solver_settings={"timeIntegration.nonsense": 1}), "solver_settings"),
 ])
 def test_bad_options(kwargs, match):
     with pytest.raises(ValueError, match=match):
