@@ -45,7 +45,7 @@ class PlantOptions:
     noise: Mapping | None = None
     bias: Mapping | None = None
     filter_time_constant: Mapping | None = None
-    seed: int | None = 0
+    seed: int | np.random.Generator | None = 0
     disturbance: Any = None
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     check_step_size: bool = True
@@ -176,8 +176,9 @@ def parse_options(robot: RobotModel, grasp: str, options: Mapping[str, Any]) -> 
         except (TypeError, ValueError) as exc:
             raise ValueError("option 'joint_pd': give (kp, kd), the gains of a PD hold about q0") from exc
         o.joint_pd = (_scalar("joint_pd kp", kp, nonneg=True), _scalar("joint_pd kd", kd, nonneg=True))
-    if o.seed is not None and (not isinstance(o.seed, (int, np.integer)) or o.seed < 0):
-        raise ValueError(f"option 'seed': need a non-negative integer or None, got {o.seed!r}")
+    if o.seed is not None and not isinstance(o.seed, np.random.Generator) and (
+            isinstance(o.seed, bool) or not isinstance(o.seed, (int, np.integer)) or o.seed < 0):
+        raise ValueError(f"option 'seed': need a non-negative integer, a numpy Generator or None, got {o.seed!r}")
     o.disturbance = make_disturbance(o.disturbance)
     o.gravity = _finite_vec("gravity", o.gravity, 3)
     if o.solver_settings is not None and not isinstance(o.solver_settings, Mapping):

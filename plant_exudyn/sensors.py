@@ -29,7 +29,7 @@ class SensorModel:
     """Noise, bias and low-pass filter on the measured channels."""
 
     def __init__(self, sizes: Mapping[str, int], noise: Mapping | None, bias: Mapping | None,
-                 filter_time_constant: Mapping | None, seed: int | None) -> None:
+                 filter_time_constant: Mapping | None, seed) -> None:
         self.sizes = dict(sizes)
         self.std, self.bias, self.T = {}, {}, {}
         for opt, src, dst in (("noise", noise, self.std), ("bias", bias, self.bias),
@@ -45,7 +45,7 @@ class SensorModel:
                 if opt != "bias" and np.any(vv < 0):
                     raise ValueError(f"option {opt!r}[{k!r}] must be >= 0, got {v!r}")
                 dst[k] = vv
-        self.rng = np.random.default_rng(seed)
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.active = bool(self.std or self.bias or self.T)
         self.state: dict[str, np.ndarray] = {}
 

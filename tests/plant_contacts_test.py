@@ -78,7 +78,8 @@ def test_bias_noise_filter_recomputed_from_twin():
     noisy = build_plant("two_arm_humanoid", "two_hand", noise={"f": std}, bias={"f": bias, "q": 0.01},
                         filter_time_constant={"f": T}, seed=seed)
     rng = np.random.default_rng(seed)
-    y = clean.measure()["f"] + bias + std * rng.standard_normal(12)  # first sample at t = 0
+    clean0 = clean.measure()["f"]
+    y = clean0 + bias + std * rng.standard_normal(12)  # first sample at t = 0
     np.testing.assert_allclose(noisy.measure()["f"], y, atol=1e-12)
     a = 1 - np.exp(-5e-4 / T)
     for _ in range(30):
@@ -91,6 +92,9 @@ def test_bias_noise_filter_recomputed_from_twin():
         np.testing.assert_allclose(mn["f"], y, atol=1e-9)
         np.testing.assert_allclose(mn["q"], mc["q"] + 0.01, atol=1e-12)
         np.testing.assert_allclose(mn["object_position"], mc["object_position"], atol=1e-12)  # truth untouched
+    # a Generator is used as given
+    g = build_plant("two_arm_humanoid", "two_hand", noise={"f": std}, seed=np.random.default_rng(seed))
+    np.testing.assert_allclose(g.measure()["f"], clean0 + std * np.random.default_rng(seed).standard_normal(12), atol=1e-12)
     # measure() twice gives the same sample
     np.testing.assert_array_equal(noisy.measure()["f"], noisy.measure()["f"])
 
