@@ -313,3 +313,15 @@ def test_divergence_raises_plant_error():
         for _ in range(2000):
             p.step(np.full(14, 50.0), 5e-3)
     assert issubclass(PlantError, RuntimeError)
+
+
+def test_diagnostics_do_not_disturb_the_trajectory():
+    a = build_plant("two_arm_humanoid", "two_hand")
+    b = build_plant("two_arm_humanoid", "two_hand")
+    for _ in range(100):
+        a.step(np.ones(14), 5e-4)
+        b.step(np.ones(14), 5e-4)
+        b.energy()
+        b.mass_matrix()
+        b.measure()
+    np.testing.assert_array_equal(a.measure()["q"], b.measure()["q"])
