@@ -37,7 +37,7 @@ CONFIGS = {
     "rk4 h=0.5ms (stability check off)": dict(solver="rk4", step_size=5e-4, check_step_size=False),
     "rk4 h=0.25ms global mass matrix": dict(
         solver="rk4", step_size=2.5e-4,
-        solver_settings={"timeIntegration.explicitIntegration.computeMassMatrixInversePerBody": False}),
+        solver_settings={"timeIntegration.explicit.computeMassMatrixInversePerBody": False}),
     "gen-alpha h=0.25ms sparse modNewton": dict(solver="generalized_alpha", step_size=2.5e-4),
     "gen-alpha h=0.5ms sparse modNewton": dict(solver="generalized_alpha", step_size=5e-4),
     "gen-alpha h=0.25ms EXUdense modNewton": dict(

@@ -238,10 +238,10 @@ class Plant:
         s.show.computationTime = False
         if o.solver == "rk4":
             s.timeIntegration.solverType = exu.DynamicSolverType.RK44
-            s.timeIntegration.explicitIntegration.computeEndOfStepAccelerations = False
-            s.timeIntegration.explicitIntegration.useLieGroupIntegration = True
+            s.timeIntegration.explicit.computeEndOfStepAccelerations = False
+            s.timeIntegration.explicit.useLieGroupIntegration = True
             # tree and object inverted separately: same result, 0-10 % faster (benchmarks/plant_bench.py)
-            s.timeIntegration.explicitIntegration.computeMassMatrixInversePerBody = True
+            s.timeIntegration.explicit.computeMassMatrixInversePerBody = True
             s.linearSolver.solverType = exu.LinearSolverType.EXUdense
             solver = exu.MainSolverExplicit()
         else:
