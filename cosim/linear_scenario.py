@@ -92,29 +92,6 @@ class OperatingPoint:
         self.fmu.close()
 
 
-def _time_consistent(plant: Any) -> Any:
-    """Make ``plant.step`` integrate from the plant's own time (workaround, see below).
-
-    plant_exudyn (as of this writing) sets ``it.currentTime`` but not ``it.startTime`` before
-    ``SolveSteps``; Exudyn's explicit solver then integrates from ``startTime`` = 0, so the
-    k-th call of ``step(tau, H)`` covers ``k H`` and a step after ``set_state`` to a later
-    time covers ``t + dt``.  Setting ``startTime`` to the plant's time first is harmless once
-    the plant does it itself.
-    """
-    it = getattr(getattr(plant, "_solver", None), "it", None)
-    if it is None or not hasattr(it, "startTime") or getattr(plant, "_lin_time_fix", False):
-        return plant
-    step = plant.step
-
-    def fixed(tau, dt):
-        plant._solver.it.startTime = plant.time
-        step(tau, dt)
-
-    plant.step = fixed
-    plant._lin_time_fix = True
-    return plant
-
-
 def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *, fmu: str | Path | None = None,
                     t_op: float = 0.0, plant_factory: Any = None) -> OperatingPoint:
     """Set up plant and FMU as the master does, and (optionally) run to ``t_op`` (Gauss-Seidel)."""
@@ -127,7 +104,7 @@ def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *
     sc = load_scenario(scenario, overrides)
     sim = CoSimulation(sc, fmu=fmu, plant_factory=plant_factory)
     tb = sim.table
-    plant = _time_consistent(sim.plant_factory(sc.robot, sc.grasp, **dict(sc.plant)))
+    plant = sim.plant_factory(sc.robot, sc.grasp, **dict(sc.plant))
     f = ControllerFMU(sim.fmu_file, sc.fmi_version, instance_name="linearize")
     u, y = np.zeros(tb.n_in), np.zeros(tb.n_out)
     refs = {c.target: SignalProfile(c.target, tb.size(c), sc.references.get(c.target, ())) for c in MASTER_TO_FMU}
@@ -309,6 +286,11 @@ def linearize_command(args: argparse.Namespace) -> int:
         return 1
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"cosim linearize: {exc}", file=sys.stderr)
+        return 1
+    except ArithmeticError as exc:
+        print(f"cosim linearize: the plant could not be linearized: {exc} "
+              "(the finite-difference linearization needs a one-step map without negative real eigenvalues; "
+              "stiff implicit plants such as the flexible beam are not supported yet)", file=sys.stderr)
         return 1
     st = res["stability"]
     hmax = st["max_stable_macro_step_s"]

@@ -132,27 +132,6 @@ def test_write_results(toy_loop, tmp_path):
 EQ = {"simulation.fmi_version": 2, "references.q_ref.value": [0.0, 0.0], "references.f_int_ref.value": 0.0}
 
 
-def _plant_factory(*args, **kwargs):
-    """build_plant with every step integrating from the plant's own time.
-
-    Workaround (remove when plant_exudyn sets ``it.startTime``): the explicit Exudyn solver
-    integrates from ``it.startTime`` (0), so without it the k-th ``step(tau, H)`` covers k H.
-    """
-    from plant_exudyn import build_plant
-
-    p = build_plant(*args, **kwargs)
-    step = p.step
-
-    def fixed(tau, dt):
-        it = p._solver.it
-        if hasattr(it, "startTime"):
-            it.startTime = p.time
-        step(tau, dt)
-
-    p.step = fixed
-    return p
-
-
 @pytest.fixture(scope="module")
 def paper_loop():
     pytest.importorskip("exudyn")
@@ -178,7 +157,7 @@ def test_sampled_real_loop_matches_fd_of_the_cosim_step(paper_loop):
     from cosim.linear_scenario import FmuController, operating_point
     loop, sc = paper_loop
     H = sc.macro_step
-    op = operating_point("paper-position-only", EQ, plant_factory=_plant_factory)
+    op = operating_point("paper-position-only", EQ)
     try:
         tb, u, y, p, f = op.table, op.u, op.y, op.plant, op.fmu
         ctrl = FmuController(f, op.inputs(), ["tau"])
@@ -217,7 +196,7 @@ def test_paper_step_response_overlays_cosim(paper_loop):
     loop, _ = paper_loop
     H, T, A = 5e-4, 0.5, 0.5
     ov = {**EQ, "simulation.record_interval": H}
-    kw = dict(t_end=T, macro_step=H, plots=False, plant_factory=_plant_factory)
+    kw = dict(t_end=T, macro_step=H, plots=False)
     nom = run_scenario("paper-position-only", overrides=ov, **kw)
     per = run_scenario("paper-position-only", overrides={**ov, "references.F_ref": {"kind": "constant", "index": [1], "value": [A]}}, **kw)
     assert nom.summary["status"] == per.summary["status"] == "ok"
@@ -241,7 +220,7 @@ def test_paper_max_stable_macro_step_matches_cosim(paper_loop, order):
         H = f * Hs
         n = 240
         r = run_scenario("paper-position-only", overrides={**EQ, "simulation.record_interval": H, "simulation.order": order},
-                         t_end=n * H, macro_step=H, plots=False, plant_factory=_plant_factory)
+                         t_end=n * H, macro_step=H, plots=False)
         if r.summary["status"] != "ok":
             grew = True
         else:
