@@ -23,7 +23,7 @@ from .codegen import write_model_vars, write_robot_data
 from .robot import RobotModel, load_robot
 
 __all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
-           "fmi_include_dir", "BuildError"]
+           "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
@@ -32,6 +32,14 @@ CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpe
 CORE_SOURCES: tuple[str, ...] = ("linalg.c", "rbd.c", "law.c", "model.c")
 #: Environment variable naming a development overlay directory of C files (see module doc).
 OVERLAY_ENV = "FMU_CONTROLLER_C_OVERLAY"
+
+
+def fmi_wrapper_sources(fmi_version: int) -> list[str]:
+    """Hand-written sources of the FMI ``fmi_version`` wrapper: the version-independent core
+    ``fmu_common.c`` and the thin API layer ``fmi2.c`` / ``fmi3.c``."""
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    return ["fmu_common.c", f"fmi{fmi_version}.c"]
 
 
 class BuildError(RuntimeError):
@@ -125,8 +133,9 @@ def compile_library(robot: RobotModel | str, out_path: Path, fmi_version: int | 
     """Build a shared library for ``robot``.
 
     ``fmi_version`` None compiles only the core (``CORE_SOURCES`` plus generated files) with
-    default symbol visibility, for ctypes tests; 2 or 3 adds the FMI wrapper ``fmi2.c`` /
-    ``fmi3.c`` and the FMI headers from fmpy.  The sources are generated into
+    default symbol visibility, for ctypes tests; 2 or 3 adds the FMI wrapper
+    (:func:`fmi_wrapper_sources`: ``fmu_common.c`` and ``fmi2.c`` / ``fmi3.c``) and the FMI
+    headers from fmpy.  The sources are generated into
     ``<out_path stem>_src`` next to ``out_path``.
     """
     out_path = Path(out_path)
@@ -135,7 +144,7 @@ def compile_library(robot: RobotModel | str, out_path: Path, fmi_version: int | 
     names = list(sources) if sources is not None else list(CORE_SOURCES)
     names += ["robot_data.c", "model_vars.c"]
     if fmi_version is not None:
-        names.append(f"fmi{fmi_version}.c")
+        names += fmi_wrapper_sources(fmi_version)
     return compile_sources(src_dir, names, out_path, fmi_version, extra_flags)
 
 

@@ -94,9 +94,9 @@ def model_identifier(robot: RobotModel | str | Path, fmi_version: int) -> str:
 
 def source_files(fmi_version: int) -> list[str]:
     """C files in the FMU's ``sources/`` that are compiled to rebuild the binary."""
-    from .build import CORE_SOURCES  # noqa: PLC0415  (build imports this module lazily)
+    from .build import CORE_SOURCES, fmi_wrapper_sources  # noqa: PLC0415  (build imports this module lazily)
 
-    return [*CORE_SOURCES, "robot_data.c", "model_vars.c", f"fmi{fmi_version}.c"]
+    return [*CORE_SOURCES, "robot_data.c", "model_vars.c", *fmi_wrapper_sources(fmi_version)]
 
 
 def _size(var: Var, robot: RobotModel) -> int:
