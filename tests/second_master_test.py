@@ -22,10 +22,11 @@ FMI 3: libcosim (libcosimpy 0.0.6) supports FMI 1 and 2 only; an FMI 3 FMU is re
 with "Unsupported FMI version", so the FMI 3 FMU is compared with FMI 2 under fmpy in
 ``fmu_test.py`` instead.
 
-libcosimpy 0.0.6 ships ``libcosimc.so`` with TBB linked in (no ``libtbb`` in its
-``NEEDED`` entries); for wheels that do need the TBB shared library, :func:`_load_libcosimc`
-preloads the one of the ``tbb`` wheel (``<prefix>/lib/libtbb.so*``) with ``ctypes`` before
-loading libcosimc, so no environment variable is needed.
+TBB: the ``libcosimc.so`` of libcosimpy 0.0.6 does not load a TBB shared library (no
+``libtbb`` among its ``NEEDED`` entries, only libc/libm/libstdc++ and friends), so the
+``tbb`` wheel is not needed.  Should a wheel need it, :func:`_load_libcosimc` preloads the
+library of the ``tbb`` wheel (``<prefix>/lib/libtbb.so*``) with ``ctypes`` when loading
+libcosimc fails, so no ``LD_LIBRARY_PATH`` is needed either way.
 """
 from __future__ import annotations
 
