@@ -275,6 +275,9 @@ class CoSimulation:
         except ScenarioError:
             fmu.close()
             raise
+        except KeyboardInterrupt:
+            # Ctrl-C on a long run: stop like a failure, so the results so far are written
+            state["failure"] = f"interrupted by the user at t = {state['t']:.4f} s"
         except Exception as exc:  # PlantError and anything raised inside the plant or fmpy
             name = type(exc).__name__
             state["failure"] = f"{'plant' if name == 'PlantError' else name} failure at t = {state['t']:.4f} s: {exc}"

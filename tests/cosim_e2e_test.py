@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from cosim.sweep import run_sweep
 
@@ -39,6 +40,40 @@ def test_cli_divergence_exits_nonzero_and_keeps_results(tmp_path):
     data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
     assert data[-1, 0] == s["t_reached"] and data.shape[0] >= 2
     assert (tmp_path / "joint_angles.png").is_file()
+
+
+def test_cli_interrupt_keeps_results(tmp_path):
+    """Ctrl-C (SIGINT) during a long run: non-zero exit, the results so far are on disk."""
+    import signal
+    import threading
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "cosim", "run", "paper-position-only", "--out", str(tmp_path)],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err: list[str] = []
+    started = threading.Event()
+
+    def read() -> None:  # the progress bar on stderr shows when the macro-step loop runs
+        while ch := p.stderr.read(1):
+            err.append(ch)
+            if "step/s" in "".join(err[-200:]):
+                started.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert started.wait(timeout=180), "".join(err)
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    p.wait(timeout=120)
+    reader.join(timeout=30)
+    text = "".join(err)
+    assert p.returncode == 2, text
+    assert "interrupted by the user at t = " in text
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "failed" and s["failure"].startswith("interrupted by the user")
+    assert 0 < s["t_reached"] < s["t_end"]
+    data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert data[-1, 0] == pytest.approx(s["t_reached"], abs=1e-9)  # the CSV holds 10 significant digits
 
 
 def test_sweep_two_runs_on_dask(tmp_path):
