@@ -228,3 +228,33 @@ def test_rotvec_log_exp(angle):
         R = Rotation.from_rotvec(v).as_matrix()
         np.testing.assert_allclose(_R(lib, "law_rotvec_to_R", v), R, atol=1e-14)
         np.testing.assert_allclose(_vec(lib, "law_rotvec", R), v, atol=1e-7 if angle > 3 else 1e-12)
+
+
+def _spd_with_spectrum(rng, lam):
+    Q, _ = np.linalg.qr(rng.standard_normal((len(lam), len(lam))))
+    C = (Q * np.asarray(lam, float)) @ Q.T
+    return 0.5 * (C + C.T)
+
+
+@pytest.mark.parametrize("case", ["random", "ill", "double_min", "near_double_min", "double_max", "equal",
+                                  "singular", "tiny_scale"])
+@pytest.mark.parametrize("m", [1, 2, 5, 9, 12])
+def test_gram_extreme_eigenvalues_match_numpy(case, m):
+    """Extreme eigenvalues of J_hat J_hat^T as the Gram path computes them (Householder +
+    Laguerre with a certified bracket, bisection fallback) against numpy's eigvalsh,
+    including clustered and (near-)multiple extreme eigenvalues, where Laguerre is slowest."""
+    lib = _lib("two_arm_humanoid")
+    rng = np.random.default_rng(100 * m + len(case))
+    lam = {"random": rng.uniform(0.1, 3.0, m), "ill": np.geomspace(1e-6, 1.0, m),
+           "double_min": np.r_[0.2, 0.2, rng.uniform(0.5, 2.0, m)][:m],
+           "near_double_min": np.r_[0.2, 0.2 * (1 + 1e-9), rng.uniform(0.5, 2.0, m)][:m],
+           "double_max": np.r_[rng.uniform(0.1, 1.0, m), 3.0, 3.0][-m:], "equal": np.full(m, 1.7),
+           "singular": np.r_[0.0, rng.uniform(0.5, 2.0, m)][:m] if m > 1 else np.array([1.0]),
+           "tiny_scale": 1e-8 * rng.uniform(0.1, 3.0, m)}[case]
+    C = _spd_with_spectrum(rng, lam)
+    ref = np.linalg.eigvalsh(C)
+    lmin, lmax = ctypes.c_double(), ctypes.c_double()
+    assert lib.law_test_extremes(m, ptr(np.ascontiguousarray(C)), ctypes.byref(lmin), ctypes.byref(lmax)) == 0
+    tol = 1e-13 * ref[-1]
+    assert lmin.value == pytest.approx(ref[0], rel=1e-9, abs=tol)
+    assert lmax.value == pytest.approx(ref[-1], rel=1e-9, abs=tol)

@@ -562,8 +562,9 @@ static void grasp_gram(int rigid, int nc, const double *r, double *A) {
 /* ---- fast path: J_hat of full row rank, well conditioned ------------------------------ */
 
 /* Extreme eigenvalues of the symmetric m x m matrix C: Householder tridiagonalisation
- * (no eigenvectors), then bisection on Sturm sequence counts to 1e-10 relative.  A fixed
- * ~(4/3 m^3 + 80 * 4m) flops, no iteration that could stall, no warm start needed. */
+ * (no eigenvectors), then Laguerre iterations with a certified bracket (tri_extreme_laguerre,
+ * to 1e-12 relative, typically 2-4 iterations); bisection on Sturm sequence counts to 1e-10
+ * relative is the fallback.  No warm start needed. */
 /* Number of eigenvalues of the tridiagonal (d, e) below x: sign changes of the Sturm
  * sequence p_k = det(T_k - x I) by the three-term recurrence (multiplications only, so the
  * dependent chain is short; rescaled to stay in range, signs are all that matter). */
@@ -634,9 +635,78 @@ static void bisect_extremes(int m, const double *d, const double *e2, double a0,
     *lmax = 0.5 * (a1 + b1);
 }
 
+/* Laguerre's method on p(x) = det(T - x I) for the tridiagonal (d, e2 = e^2).  One pass of
+ * the ratio recurrence q_i = d_i - x - e2_{i-1} / q_{i-1} (an LDL^T of T - x I) gives the
+ * Sturm count (number of q_i < 0 = eigenvalues below x) and, with its first and second
+ * derivatives, g = sum 1 / (x - l_i) = (ln p)' and hh = sum 1 / (x - l_i)^2 = -(ln p)''.
+ * Returns the count. */
+static int tri_laguerre_eval(int m, const double *d, const double *e2, double x, double pivmin, double *g,
+                             double *hh) {
+    double q = d[0] - x, dq = -1.0, ddq = 0.0;
+    if (fabs(q) < pivmin) q = -pivmin;
+    int c = q < 0.0;
+    double iq = 1.0 / q, r1 = dq * iq;
+    double G = r1, H = r1 * r1;
+    for (int i = 1; i < m; i++) {
+        /* q_i = d_i - x - e2/q, q_i' = -1 + e2 q'/q^2, q_i'' = e2 (q''/q^2 - 2 q'^2/q^3) */
+        double t = e2[i - 1] * iq, t2 = t * iq;
+        double qn = d[i] - x - t;
+        double dqn = -1.0 + t2 * dq;
+        double ddqn = t2 * (ddq - 2.0 * dq * r1);
+        if (fabs(qn) < pivmin) qn = -pivmin;
+        c += qn < 0.0;
+        q = qn; dq = dqn; ddq = ddqn;
+        iq = 1.0 / q;
+        r1 = dq * iq;
+        G += r1;
+        H += r1 * r1 - ddq * iq;
+    }
+    *g = G;
+    *hh = H;
+    return c;
+}
+
+/* One extreme eigenvalue of the tridiagonal by Laguerre iterations from the outside
+ * (side = -1: smallest, from x0 below it; +1: largest, from x0 above it).  For a
+ * real-rooted polynomial Laguerre's iterates from outside the roots move monotonically
+ * towards the extreme root without passing it (cubic convergence for a simple root,
+ * fast for clusters too).  With u_i = 1 / |x - l_i|: the Laguerre step is a lower bound of
+ * the distance to the extreme root and |g| / hh = sum u / sum u^2 an upper bound, so the
+ * root is bracketed in every iteration; stop when the bracket is below rtol relative.
+ * Returns 0, or -1 (x0 not outside, no convergence in 40 iterations, non-finite): the
+ * caller then bisects. */
+static int tri_extreme_laguerre(int m, const double *d, const double *e2, double x0, int side, double pivmin,
+                                double rtol, double *lam) {
+    double x = x0;
+    const int want = side < 0 ? 0 : m; /* Sturm count outside the spectrum */
+    for (int it = 0; it < 40; it++) {
+        double g, hh;
+        int c = tri_laguerre_eval(m, d, e2, x, pivmin, &g, &hh);
+        if (c != want) {
+            if (it == 0) return -1;
+            *lam = x; /* rounding put x onto the root: converged */
+            return 0;
+        }
+        double ag = fabs(g);
+        if (!(ag > 0.0) || !isfinite(ag) || !isfinite(hh)) return -1;
+        double disc = (m - 1) * (m * hh - g * g);
+        double step = m / (ag + sqrt(disc > 0.0 ? disc : 0.0)); /* distance, lower bound */
+        double ub = ag / hh;                                     /* distance, upper bound */
+        if (!isfinite(step) || !(step > 0.0)) return -1;
+        double xn = x - side * step;
+        if (ub - step <= rtol * fabs(xn)) {
+            *lam = xn - side * 0.5 * (ub - step);
+            return 0;
+        }
+        x = xn;
+    }
+    return -1;
+}
+
 static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
     double A[NX * NX], d[NX], e[NX], v[NX], pv[NX];
     memcpy(A, C, (size_t)m * m * sizeof(double));
+    /* Householder tridiagonalisation; only the lower triangle of A is kept up to date */
     for (int k = 0; k + 2 < m; k++) {
         double nx = 0.0;
         for (int i = k + 1; i < m; i++) nx += A[i * m + k] * A[i * m + k];
@@ -656,13 +726,17 @@ static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
         double vp = 0.0;
         for (int i = k + 1; i < m; i++) {
             double acc = 0.0;
-            for (int j = k + 1; j < m; j++) acc += A[i * m + j] * v[j];
+            for (int j = k + 1; j <= i; j++) acc += A[i * m + j] * v[j];
+            for (int j = i + 1; j < m; j++) acc += A[j * m + i] * v[j];
             pv[i] = acc;
             vp += v[i] * acc;
         }
         for (int i = k + 1; i < m; i++) pv[i] -= vp * v[i];
-        for (int i = k + 1; i < m; i++)
-            for (int j = k + 1; j < m; j++) A[i * m + j] -= 2.0 * (v[i] * pv[j] + pv[i] * v[j]);
+        for (int i = k + 1; i < m; i++) {
+            const double vi = 2.0 * v[i], pi = 2.0 * pv[i];
+            double *ai = A + i * m;
+            for (int j = k + 1; j <= i; j++) ai[j] -= vi * pv[j] + pi * v[j];
+        }
     }
     if (m >= 2) {
         d[m - 2] = A[(m - 2) * m + m - 2];
@@ -678,10 +752,20 @@ static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
         dmin = fmin(dmin, d[i]);
         dmax = fmax(dmax, d[i]);
     }
-    double pad = 1e-14 * fmax(fabs(lo), fabs(hi)) + 1e-300, e2[NX];
+    double scale = fmax(fabs(lo), fabs(hi));
+    double pad = 1e-14 * scale + 1e-300, e2[NX];
     for (int i = 0; i + 1 < m; i++) e2[i] = e[i] * e[i];
-    /* C is PSD: lambda_min in [0, min d], lambda_max in [max d, Gershgorin] */
-    bisect_extremes(m, d, e2, fmax(lo, 0.0) - pad, dmin + pad, dmax - pad, hi + pad, lmin, lmax);
+    /* C is PSD: lambda_min in [0, min d], lambda_max in [max d, Gershgorin].  Laguerre from
+     * the outer ends (to 1e-12 relative); bisection if it refuses. */
+    double pivmin = 1e-290 + 1e-300 * scale;
+    int ok_min = tri_extreme_laguerre(m, d, e2, fmax(lo, 0.0) - pad, -1, pivmin, 1e-12, lmin) == 0;
+    int ok_max = tri_extreme_laguerre(m, d, e2, hi + pad, +1, pivmin, 1e-12, lmax) == 0;
+    if (!ok_min || !ok_max) {
+        double bmin, bmax;
+        bisect_extremes(m, d, e2, fmax(lo, 0.0) - pad, dmin + pad, dmax - pad, hi + pad, &bmin, &bmax);
+        if (!ok_min) *lmin = bmin;
+        if (!ok_max) *lmax = bmax;
+    }
 }
 
 /* qdd = z + J^+ (b - J z) with J^+ = J^T (J J^T)^-1, the exact pseudoinverse and the exact
@@ -910,4 +994,10 @@ int law_test_pinv(int m, int n, const double *A, const double *b, const double *
     if (m > NX || n > NQ || m < 1) return -1;
     law_svd_rows(m, n, A, Ut, s, V, 0);
     return pinv_apply(m, n, Ut, s, V, b, z, sigma_min, lambda_max, x, y, NULL, NULL);
+}
+
+int law_test_extremes(int m, const double *C, double *lmin, double *lmax) {
+    if (m < 1 || m > NX) return -1;
+    sym_extremes(m, C, lmax, lmin);
+    return 0;
 }

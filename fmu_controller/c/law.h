@@ -40,8 +40,8 @@
  *   approximately meets the object task.  (I - J_hat^+ J_hat with the damped inverse
  *   would not be idempotent there; not used.)
  * - Fast path (the usual case): if J_hat J_hat^T has a Cholesky factor and its extreme
- *   eigenvalues (Householder tridiagonalisation + Sturm bisection to 1e-10 relative,
- *   fixed cost) give sigma_min >= LAW_GRAM_MARGIN * pinv_sigma_min and
+ *   eigenvalues (Householder tridiagonalisation + Laguerre to 1e-12 relative with a certified
+ *   bracket, bisection on Sturm counts as the fallback) give sigma_min >= LAW_GRAM_MARGIN * pinv_sigma_min and
  *   sigma_min >= LAW_GRAM_RCOND * sigma_max, then no singular value would be damped and
  *   the SVD formulas above reduce exactly to J_hat^+ = J_hat^T (J_hat J_hat^T)^-1 and
  *   N = I - J_hat^+ J_hat; q_dd* = z + J_hat^+ (b - J_hat z) with z = q_dd_ns* then needs
@@ -191,5 +191,8 @@ int law_test_annihilator(int task, const int *task_mask, int method, const doubl
  * projection y = N z; returns the numerical rank, writes s (m). */
 int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
                   double sigma_min, double lambda_max, double *x, double *y, double *s);
+/* Extreme eigenvalues of a symmetric PSD m x m matrix C (m <= ROBOT_NX) as the Gram path
+ * computes them (Householder + Laguerre, bisection fallback); returns 0, -1 for bad m. */
+int law_test_extremes(int m, const double *C, double *lmin, double *lmax);
 
 #endif
