@@ -263,6 +263,9 @@ def add_linearize_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-labels", action="store_true",
                    help="skip the parameter-sensitivity mode labels (4 fewer linearizations; geometric labels only)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--plant-method", choices=("auto", "one-step", "continuous"), default="auto",
+                   help="plant linearization: differences of the one-step map (explicit plants), of the continuous "
+                        "rate (implicit/stiff plants), or auto (default: continuous for implicit-solver plants)")
     return p
 
 
@@ -278,7 +281,8 @@ def linearize_command(args: argparse.Namespace) -> int:
         if args.t_op < 0:
             raise ScenarioError(f"--t-op must be >= 0, got {args.t_op}")
         loop, sc = linearize_scenario(args.scenario, ov, fmu=args.fmu, t_op=args.t_op,
-                                      label_modes=not args.no_labels)
+                                      label_modes=not args.no_labels,
+                                      plant_kwargs={"method": getattr(args, "plant_method", "auto")})
         H, order = sc.macro_step, sc.simulation["order"]
         res = write_results(args.out, loop, H, order, meta=_meta(loop, sc), plots=not args.no_plots)
     except ScenarioError as exc:
@@ -287,10 +291,10 @@ def linearize_command(args: argparse.Namespace) -> int:
     except (FileNotFoundError, KeyError, ValueError) as exc:
         print(f"cosim linearize: {exc}", file=sys.stderr)
         return 1
-    except ArithmeticError as exc:
+    except (ArithmeticError, NotImplementedError, TypeError) as exc:
         print(f"cosim linearize: the plant could not be linearized: {exc} "
-              "(the finite-difference linearization needs a one-step map without negative real eigenvalues; "
-              "stiff implicit plants such as the flexible beam are not supported yet)", file=sys.stderr)
+              "(--plant-method one-step needs a one-step map without negative real eigenvalues: "
+              "use --plant-method auto or continuous)", file=sys.stderr)
         return 1
     st = res["stability"]
     hmax = st["max_stable_macro_step_s"]
@@ -314,6 +318,7 @@ def _meta(loop: LoopModel, sc: Any) -> dict[str, Any]:
                                  "(contacts unstressed, references not met): use --t-op to linearize later in the run"
                                  if loop.info["t_op"] == 0.0 else "linearized on the Gauss-Seidel trajectory at t_op"),
         "labels": "parameter sensitivity" if "groups" in loop.info else "geometric (eigenvector amplitudes)",
+        "plant_linearization_method": loop.plant.method,
     }
 
 

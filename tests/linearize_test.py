@@ -169,3 +169,124 @@ def test_fmi2_and_fmi3_linearizations_agree():
         finally:
             op.close()
     assert np.allclose(D[2], D[3], rtol=0, atol=1e-9 * np.abs(D[2]).max())
+
+
+# ---------------------------------------------------------------- continuous (rate) linearization
+@pytest.mark.parametrize("psi", [[1.5707963, 0.0, 0.0], [0.0, -2.22, 2.22], [0.3, -0.2, 0.1], [1e-6, 0.0, 2e-6]])
+def test_right_jacobian_inverse_matches_rotation_composition(psi):
+    """psi' for R' = R [w]x, oracle: scipy's exp/log of R exp(h w), central difference in h."""
+    from scipy.spatial.transform import Rotation
+    from cosim.linearize import right_jacobian_inverse
+    psi, w, h = np.array(psi), np.array([0.3, -0.2, 0.5]), 1e-6
+    R = Rotation.from_rotvec(psi)
+    fd = ((R * Rotation.from_rotvec(h * w)).as_rotvec() - (R * Rotation.from_rotvec(-h * w)).as_rotvec()) / (2 * h)
+    assert np.allclose(right_jacobian_inverse(psi) @ w, fd, atol=1e-7)
+
+
+def test_exudyn_lie_group_velocity_is_body_angular_velocity(exudyn_plant):
+    """The convention ExudynODE2Rates relies on: ODE2 velocity of the object rotation = body-frame omega."""
+    import exudyn as exu
+    p = exudyn_plant
+    s0 = p.get_state()
+    st = {**s0, "system": [np.array(a) for a in s0["system"]]}
+    w = np.array([0.3, -0.2, 0.5])
+    st["system"][1][p.nq + 3:p.nq + 6] = w
+    p.set_state(st)
+    try:
+        wl = p.mbs.GetNodeOutput(p._obj_node, exu.OutputVariableType.AngularVelocityLocal)
+    finally:
+        p.set_state(s0)
+    assert np.allclose(wl, w)
+
+
+def test_continuous_and_one_step_agree_on_the_rk4_plant(exudyn_plant):
+    """Two independent routes to A: logm of the RK4 one-step map vs differences of M^-1 r (Exudyn)."""
+    from cosim.linearize import _eig_rel_change
+    p = exudyn_plant
+    tau0 = 0.1 * np.ones(p.nq)
+    a = linearize_plant(p, tau0, method="one-step")
+    b = linearize_plant(p, tau0, method="continuous")
+    assert (a.method, b.method) == ("one-step", "continuous")
+    assert a.state_names == b.state_names and b.sys.nstates == 40
+    ea, eb = np.linalg.eigvals(a.sys.A), np.linalg.eigvals(b.sys.A)
+    # modes faster than 1 1/s; the open plant (no joint stiffness) also has a near-defective cluster
+    # of slow mechanism modes around 0, whose eigenvalues move by ~sqrt(perturbation) (compared below)
+    fa, fb = ea[np.abs(ea) > 1.0], eb[np.abs(eb) > 1.0]
+    rel = max(_eig_rel_change(fa, eb), _eig_rel_change(fb, ea))
+    slow = np.max(np.abs(np.sort_complex(ea[np.abs(ea) <= 1.0]).real)) if np.any(np.abs(ea) <= 1.0) else 0.0
+    print(f"eigenvalues one-step vs continuous (RK4 h = {p.step_size:g} s), |lambda| > 1 1/s: max rel. difference "
+          f"{rel:.4f}; fastest {np.max(np.abs(ea)):.1f} vs {np.max(np.abs(eb)):.1f} 1/s; slow cluster |Re| <= {slow:.3f}")
+    assert rel < 0.02
+    assert _eig_rel_change(ea, eb) < 0.5  # slow cluster: absolute distance < 0.5 1/s
+    assert b.eig_rel_change < 1e-3  # FD step x10 changes no eigenvalue by 0.1 %
+    assert np.allclose(a.sys.C, b.sys.C, atol=1e-9 * np.abs(b.sys.C).max())
+    assert np.allclose(a.sys.B, b.sys.B, atol=0.01 * np.abs(b.sys.B).max())
+    assert np.allclose(a.xdot0[:20], b.xdot0[:20], atol=1e-3 * max(1.0, np.abs(b.xdot0).max()))  # q' = v
+    assert p.get_state()["time"] == 0.0
+
+
+def test_one_step_converges_to_continuous_with_the_internal_step():
+    """The one-step model is the model of the integrated plant: it tends to the continuous one as h -> 0."""
+    pytest.importorskip("exudyn")
+    from plant_exudyn import build_plant
+    from cosim.linearize import _eig_rel_change
+    errs = []
+    for h in (2.5e-4, 1.25e-4):
+        p = build_plant("two_arm_humanoid", "two_hand", step_size=h)
+        tau0 = np.zeros(p.nq)
+        ea = np.linalg.eigvals(linearize_plant(p, tau0, method="one-step", check=False).sys.A)
+        eb = np.linalg.eigvals(linearize_plant(p, tau0, method="continuous", check=False).sys.A)
+        errs.append(_eig_rel_change(ea, eb))
+    print(f"one-step vs continuous eigenvalues: {errs[0]:.4f} (h = 0.25 ms), {errs[1]:.4f} (h = 0.125 ms)")
+    assert errs[1] < 0.5 * errs[0]
+
+
+@pytest.fixture(scope="module")
+def flexible_plant():
+    pytest.importorskip("exudyn")
+    from plant_exudyn import build_plant
+    return build_plant("two_arm_humanoid", "two_hand", object="flexible", solver="generalized_alpha")
+
+
+@pytest.mark.filterwarnings("ignore:logm result may be inaccurate")
+def test_flexible_plant_one_step_fails_auto_uses_continuous(flexible_plant):
+    p = flexible_plant
+    with pytest.raises(ArithmeticError, match="negative real axis"):
+        linearize_plant(p, np.zeros(p.nq), method="one-step", check=False)
+    lp = linearize_plant(p, np.zeros(p.nq))
+    assert lp.method == "continuous" and lp.sys.nstates == 88  # 14 joints + 5 beam nodes x 6
+    e = np.linalg.eigvals(lp.sys.A)
+    print(f"flexible plant: fastest |lambda| {np.max(np.abs(e)):.4g} 1/s, FD x10 eigenvalue change {lp.eig_rel_change:.2e}")
+    assert 5e4 < np.max(np.abs(e)) < 5e5  # the stiff beam/contact modes
+    assert lp.eig_rel_change < 1e-3
+    with pytest.raises(ValueError, match="method"):
+        linearize_plant(p, np.zeros(p.nq), method="logm")
+
+
+def test_continuous_model_predicts_the_flexible_plant(flexible_plant):
+    """Zero-order-hold prediction over 1 ms vs the nonlinear plant (generalized-alpha at a 10 us step)."""
+    import scipy.linalg as sla
+    from plant_exudyn import build_plant
+    p = flexible_plant
+    tau0 = np.zeros(p.nq)
+    lp = linearize_plant(p, tau0, check=False)
+    fine = build_plant("two_arm_humanoid", "two_hand", object="flexible", solver="generalized_alpha", step_size=1e-5)
+    s0 = fine.get_state()
+    codec = StateCodec(s0)
+    x0 = codec.to_vector(s0)
+    rng = np.random.default_rng(2)
+    dx = np.zeros_like(x0)
+    dx[lp.kept] = 1e-6 * rng.standard_normal(lp.kept.size)
+    du = 1e-2 * rng.standard_normal(p.nq)
+    H = 1e-3
+    fine.step(tau0, H)
+    xn = codec.to_vector(fine.get_state())
+    fine.set_state(codec.from_vector(x0 + dx))
+    fine.step(tau0 + du, H)
+    xp = codec.to_vector(fine.get_state())
+    A, B = lp.sys.A, lp.sys.B
+    pred = sla.expm(A * H) @ dx[lp.kept] + H * phi1(A * H) @ B @ du
+    actual = (xp - xn)[lp.kept]
+    err = np.linalg.norm(pred - actual) / np.linalg.norm(actual)
+    print(f"flexible plant, 1 ms prediction error {err:.4f}")
+    assert err < 0.03
