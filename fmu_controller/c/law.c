@@ -775,9 +775,17 @@ static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
 static int gram_solve(int m, int n, LawWork *w, double sigma_min, double *qdd, double *smax, double *smin) {
     double C[NX * NX], L[NX * NX], t[NX];
     if (m > n || m < 1) return -1;
-    for (int i = 0; i < m; i++)
-        for (int j = 0; j <= i; j++)
-            C[i * m + j] = C[j * m + i] = dotn(n, w->Jhat + (size_t)i * n, w->Jhat + (size_t)j * n);
+    for (int i = 0; i < m; i++) {
+        const double *ji = w->Jhat + (size_t)i * n;
+        for (int j = 0; j <= i; j++) {
+            const double *jj = w->Jhat + (size_t)j * n;
+            int lo = w->jhat_lo[i] > w->jhat_lo[j] ? w->jhat_lo[i] : w->jhat_lo[j];
+            int hi = w->jhat_hi[i] < w->jhat_hi[j] ? w->jhat_hi[i] : w->jhat_hi[j];
+            double acc = 0.0;
+            for (int k = lo; k < hi; k++) acc += ji[k] * jj[k];
+            C[i * m + j] = C[j * m + i] = acc;
+        }
+    }
     memcpy(L, C, (size_t)m * m * sizeof(double));
     if (la_cholesky(m, L) != 0) return -1;
     double lmax, lmin;
@@ -786,12 +794,17 @@ static int gram_solve(int m, int n, LawWork *w, double sigma_min, double *qdd, d
     *smax = sqrt(lmax);
     *smin = sqrt(lmin);
     if (*smin < LAW_GRAM_MARGIN * sigma_min || *smin < LAW_GRAM_RCOND * *smax) return -1;
-    for (int i = 0; i < m; i++) t[i] = w->bhat[i] - dotn(n, w->Jhat + (size_t)i * n, w->qdd_ns);
+    for (int i = 0; i < m; i++) {
+        const double *ji = w->Jhat + (size_t)i * n;
+        double acc = 0.0;
+        for (int k = w->jhat_lo[i]; k < w->jhat_hi[i]; k++) acc += ji[k] * w->qdd_ns[k];
+        t[i] = w->bhat[i] - acc;
+    }
     la_cholesky_solve(m, L, t);
     for (int j = 0; j < n; j++) qdd[j] = w->qdd_ns[j];
     for (int i = 0; i < m; i++) {
         const double *ji = w->Jhat + (size_t)i * n;
-        for (int j = 0; j < n; j++) qdd[j] += ji[j] * t[i];
+        for (int j = w->jhat_lo[i]; j < w->jhat_hi[i]; j++) qdd[j] += ji[j] * t[i];
     }
     return 0;
 }
@@ -817,8 +830,25 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     law_grasp_matrix(rigid, NC, &w->r[0][0], w->G);
 
     /* y_dot = G^+ J q_dot = (G^T G)^-1 G^T x_dot   (19) */
+    /* column span of each row of J (the contact Jacobians of a tree are zero outside the
+     * contact's ancestors: for two arms, one arm's columns); products below skip the
+     * zeros outside, which leaves every sum bitwise unchanged */
+    int jlo[NX], jhi[NX];
+    for (int k = 0; k < NX; k++) {
+        const double *jk = in->J + (size_t)k * NQ;
+        int lo = 0, hi = NQ;
+        while (lo < NQ && jk[lo] == 0.0) lo++;
+        while (hi > lo && jk[hi - 1] == 0.0) hi--;
+        jlo[k] = lo;
+        jhi[k] = hi;
+    }
     double xd[NX], GtG[36], yd[6];
-    la_matvec(NX, NQ, in->J, in->qd, xd);
+    for (int k = 0; k < NX; k++) {
+        const double *jk = in->J + (size_t)k * NQ;
+        double acc = 0.0;
+        for (int j = jlo[k]; j < jhi[k]; j++) acc += jk[j] * in->qd[j];
+        xd[k] = acc;
+    }
     grasp_gram(rigid, NC, &w->r[0][0], GtG);
     la_matvec_t(NX, 6, w->G, xd, yd);
     if (la_cholesky(6, GtG) != 0) return LAW_ERR_GRASP;
@@ -884,9 +914,15 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
 
     /* y_dd* = Mo^-1 (F - F* - Bo y_dot - Ko dy)   (22) */
     {
-        double L[36], rhs[6];
-        memcpy(L, P->Mo, sizeof L);
-        if (la_cholesky(6, L) != 0) return LAW_ERR_MO;
+        double rhs[6];
+        const double *L = w->Mo_L;
+        if (!w->Mo_ok || memcmp(w->Mo_key, P->Mo, sizeof w->Mo_key) != 0) {
+            w->Mo_ok = 0;
+            memcpy(w->Mo_L, P->Mo, sizeof w->Mo_L);
+            if (la_cholesky(6, w->Mo_L) != 0) return LAW_ERR_MO;
+            memcpy(w->Mo_key, P->Mo, sizeof w->Mo_key);
+            w->Mo_ok = 1;
+        }
         for (int a = 0; a < 6; a++) {
             double acc = out->F_est[a] - in->F_ref[a];
             for (int b = 0; b < 6; b++) acc -= P->Bo[6 * a + b] * yd[b] + P->Ko[6 * a + b] * out->dy[b];
@@ -909,18 +945,30 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
         memset(w->Jhat, 0, sizeof(double) * (size_t)rows * NQ);
         for (int i = 0; i < rows; i++) {
             double *ji = w->Jhat + (size_t)i * NQ;
+            int lo = NQ, hi = 0;
             for (int k = 0; k < NX; k++) {
                 double e = w->E[i * NX + k];
-                if (e == 0.0) continue;
+                if (e == 0.0 || jlo[k] >= jhi[k]) continue;
                 const double *jk = in->J + (size_t)k * NQ;
-                for (int j = 0; j < NQ; j++) ji[j] += e * jk[j];
+                for (int j = jlo[k]; j < jhi[k]; j++) ji[j] += e * jk[j];
+                if (jlo[k] < lo) lo = jlo[k];
+                if (jhi[k] > hi) hi = jhi[k];
             }
+            if (lo >= hi) lo = hi = 0;
+            w->jhat_lo[i] = lo;
+            w->jhat_hi[i] = hi;
         }
     }
 
     /* tau_f = -J^T f   (17);  qdd_ns* = Mj^-1 (tau_f - Bj qd - Kj (q - q_ref))   (22) */
     double tauf[NQ];
-    la_matvec_t(NX, NQ, in->J, in->f, tauf);
+    for (int j = 0; j < NQ; j++) tauf[j] = 0.0;
+    for (int k = 0; k < NX; k++) {
+        const double *jk = in->J + (size_t)k * NQ;
+        const double fk = in->f[k];
+        if (fk == 0.0) continue;
+        for (int j = jlo[k]; j < jhi[k]; j++) tauf[j] += jk[j] * fk;
+    }
     for (int i = 0; i < NQ; i++) {
         tauf[i] = -tauf[i];
         w->qdd_ns[i] = tauf[i] - P->Bj[i] * in->qd[i] - P->Kj[i] * (in->q[i] - in->q_ref[i]);

@@ -137,6 +137,9 @@ typedef struct {
     int svd_sweeps;                        /* Jacobi sweeps used in the last step     */
     unsigned svd_count;                    /* warm starts since V was re-orthonormalised */
     int path;                              /* last step: 1 Gram (Cholesky) path, 0 SVD path */
+    int jhat_lo[LAW_NX], jhat_hi[LAW_NX];  /* J_hat row i is zero outside columns [lo, hi) */
+    double Mo_key[36], Mo_L[36];           /* Cholesky factor of Mo, reused while Mo is unchanged */
+    int Mo_ok;                             /* Mo_L holds the factor of Mo_key              */
 } LawWork;
 
 /* ---- building blocks (all pure) ----------------------------------------------------- */

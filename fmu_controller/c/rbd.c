@@ -26,7 +26,7 @@
 
 /* ---- 3-vector / 3x3 helpers (row-major) ------------------------------------------------ */
 
-static void cross3(const double a[3], const double b[3], double out[3])
+static inline void cross3(const double a[3], const double b[3], double out[3])
 {
     const double x = a[1] * b[2] - a[2] * b[1];
     const double y = a[2] * b[0] - a[0] * b[2];
@@ -36,13 +36,13 @@ static void cross3(const double a[3], const double b[3], double out[3])
     out[2] = z;
 }
 
-static double dot3(const double a[3], const double b[3])
+static inline double dot3(const double a[3], const double b[3])
 {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
 /* C = A B */
-static void mul33(const double A[9], const double B[9], double C[9])
+static inline void mul33(const double A[9], const double B[9], double C[9])
 {
     int i;
     for (i = 0; i < 3; ++i) {
@@ -54,7 +54,7 @@ static void mul33(const double A[9], const double B[9], double C[9])
 }
 
 /* y = A x */
-static void mul3v(const double A[9], const double x[3], double y[3])
+static inline void mul3v(const double A[9], const double x[3], double y[3])
 {
     const double y0 = A[0] * x[0] + A[1] * x[1] + A[2] * x[2];
     const double y1 = A[3] * x[0] + A[4] * x[1] + A[5] * x[2];
@@ -65,7 +65,7 @@ static void mul3v(const double A[9], const double x[3], double y[3])
 }
 
 /* Rodrigues: rotation by angle q about the unit axis a */
-static void axis_rotation(const double a[3], double q, double R[9])
+static inline void axis_rotation(const double a[3], double q, double R[9])
 {
     const double s = sin(q), c = cos(q), v = 1.0 - c;
     const double x = a[0], y = a[1], z = a[2];
@@ -86,24 +86,34 @@ unsigned long rbd_data_size(void)
 }
 
 /* exact identity test (URDF origins without rotation give exactly 1.0 and 0.0) */
-static int is_identity(const double R[9])
+static inline int is_identity(const double R[9])
 {
     return R[0] == 1.0 && R[4] == 1.0 && R[8] == 1.0 && R[1] == 0.0 && R[2] == 0.0 && R[3] == 0.0 &&
            R[5] == 0.0 && R[6] == 0.0 && R[7] == 0.0;
 }
 
 /* +k (k = 1, 2, 3) if the unit axis is exactly +e_k, -k if exactly -e_k, else 0 */
-static int coordinate_axis(const double a[3])
+static inline int coordinate_axis(const double a[3])
 {
     int k;
-    for (k = 0; k < 3; ++k) {
-        const double o1 = a[(k + 1) % 3], o2 = a[(k + 2) % 3];
-        if (o1 == 0.0 && o2 == 0.0) {
-            if (a[k] == 1.0) return k + 1;
-            if (a[k] == -1.0) return -(k + 1);
-        }
-    }
+    if (a[1] == 0.0 && a[2] == 0.0) k = 0;
+    else if (a[0] == 0.0 && a[2] == 0.0) k = 1;
+    else if (a[0] == 0.0 && a[1] == 0.0) k = 2;
+    else return 0;
+    if (a[k] == 1.0) return k + 1;
+    if (a[k] == -1.0) return -(k + 1);
     return 0;
+}
+
+/* body without mass and without rotational inertia (an intermediate link of a
+ * multi-axis joint): contributes nothing to M and c */
+static inline int massless(const RobotJoint *jt)
+{
+    int k;
+    if (jt->mass != 0.0) return 0;
+    for (k = 0; k < 9; ++k)
+        if (jt->I[k] != 0.0) return 0;
+    return 1;
 }
 
 /* ---- forward pass ---------------------------------------------------------------------- */
@@ -191,7 +201,33 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
             }
         }
         /* body COM and inertia in world coordinates */
-        {
+        if (massless(jt)) {
+            for (k = 0; k < 3; ++k) {
+                d->rc[i][k] = 0.0;
+                d->com[i][k] = d->p[i][k];
+            }
+            memset(d->Iw[i], 0, sizeof d->Iw[i]);
+        } else if (jt->I[1] == 0.0 && jt->I[2] == 0.0 && jt->I[3] == 0.0 && jt->I[5] == 0.0 && jt->I[6] == 0.0 &&
+                   jt->I[7] == 0.0) {
+            /* diagonal body inertia: Iw = sum_k I_kk R e_k (R e_k)^T */
+            double rc[3];
+            const double *Ri = d->R[i];
+            const double I0 = jt->I[0], I1 = jt->I[4], I2 = jt->I[8];
+            int a, b;
+            mul3v(Ri, jt->com, rc);
+            for (k = 0; k < 3; ++k) {
+                d->rc[i][k] = rc[k];
+                d->com[i][k] = d->p[i][k] + rc[k];
+            }
+            for (a = 0; a < 3; ++a) {
+                const double t0 = I0 * Ri[3 * a], t1 = I1 * Ri[3 * a + 1], t2 = I2 * Ri[3 * a + 2];
+                for (b = a; b < 3; ++b) {
+                    const double v = t0 * Ri[3 * b] + t1 * Ri[3 * b + 1] + t2 * Ri[3 * b + 2];
+                    d->Iw[i][3 * a + b] = v;
+                    d->Iw[i][3 * b + a] = v;
+                }
+            }
+        } else {
             double rc[3], tmp[9];
             const double *Ri = d->R[i];
             mul3v(Ri, jt->com, rc);
@@ -302,28 +338,40 @@ typedef struct {
 void rbd_mass_matrix(const RbdData *d, double *M)
 {
     SpInertia C[ROBOT_NQ];
+    int empty[ROBOT_NQ];      /* composite inertia of subtree i is exactly zero        */
+    double vz[ROBOT_NQ][3];   /* p_i x z_i: velocity at O of a unit rotation about axis i */
     int i, j, k;
     /* body inertias about O */
     for (i = 0; i < ROBOT_NQ; ++i) {
         const double m = robot_joints[i].mass;
         const double *c = d->com[i];
         const double *Ic = d->Iw[i];
-        const double cc = dot3(c, c);
         SpInertia *s = &C[i];
-        s->m = m;
-        for (k = 0; k < 3; ++k) s->h[k] = m * c[k];
-        /* -[c]x[c]x = |c|^2 I - c c^T */
-        s->Io[0] = Ic[0] + m * (cc - c[0] * c[0]);
-        s->Io[4] = Ic[4] + m * (cc - c[1] * c[1]);
-        s->Io[8] = Ic[8] + m * (cc - c[2] * c[2]);
-        s->Io[1] = s->Io[3] = Ic[1] - m * c[0] * c[1];
-        s->Io[2] = s->Io[6] = Ic[2] - m * c[0] * c[2];
-        s->Io[5] = s->Io[7] = Ic[5] - m * c[1] * c[2];
+        if (!robot_joints[i].prismatic) cross3(d->p[i], d->z[i], vz[i]);
+        if (massless(&robot_joints[i])) {
+            memset(s, 0, sizeof *s);
+            empty[i] = 1;
+            continue;
+        }
+        empty[i] = 0;
+        {
+            const double cc = dot3(c, c);
+            s->m = m;
+            for (k = 0; k < 3; ++k) s->h[k] = m * c[k];
+            /* -[c]x[c]x = |c|^2 I - c c^T */
+            s->Io[0] = Ic[0] + m * (cc - c[0] * c[0]);
+            s->Io[4] = Ic[4] + m * (cc - c[1] * c[1]);
+            s->Io[8] = Ic[8] + m * (cc - c[2] * c[2]);
+            s->Io[1] = s->Io[3] = Ic[1] - m * c[0] * c[1];
+            s->Io[2] = s->Io[6] = Ic[2] - m * c[0] * c[2];
+            s->Io[5] = s->Io[7] = Ic[5] - m * c[1] * c[2];
+        }
     }
     /* composite inertias: add each subtree into its parent */
     for (i = ROBOT_NQ - 1; i >= 0; --i) {
         const int pa = robot_joints[i].parent;
-        if (pa >= 0) {
+        if (pa >= 0 && !empty[i]) {
+            empty[pa] = 0;
             C[pa].m += C[i].m;
             for (k = 0; k < 3; ++k) C[pa].h[k] += C[i].h[k];
             for (k = 0; k < 9; ++k) C[pa].Io[k] += C[i].Io[k];
@@ -334,12 +382,15 @@ void rbd_mass_matrix(const RbdData *d, double *M)
         /* motion subspace of joint i about O: (w, vO) */
         double w[3], vO[3], fl[3], fa[3], t[3];
         const SpInertia *s = &C[i];
+        if (empty[i]) continue; /* zero force: column i of M is zero above the diagonal too */
         if (robot_joints[i].prismatic) {
             w[0] = w[1] = w[2] = 0.0;
             for (k = 0; k < 3; ++k) vO[k] = d->z[i][k];
         } else {
-            for (k = 0; k < 3; ++k) w[k] = d->z[i][k];
-            cross3(d->p[i], w, vO); /* velocity at O of a rotation about the axis through p_i */
+            for (k = 0; k < 3; ++k) {
+                w[k] = d->z[i][k];
+                vO[k] = vz[i][k]; /* velocity at O of a rotation about the axis through p_i */
+            }
         }
         /* force of composite body i for that motion */
         cross3(w, s->h, t);
@@ -350,13 +401,8 @@ void rbd_mass_matrix(const RbdData *d, double *M)
         /* project on the motion subspaces of i and its ancestors */
         for (j = i; j >= 0; j = robot_joints[j].parent) {
             double v;
-            if (robot_joints[j].prismatic) {
-                v = dot3(d->z[j], fl);
-            } else {
-                double vOj[3];
-                cross3(d->p[j], d->z[j], vOj);
-                v = dot3(d->z[j], fa) + dot3(vOj, fl);
-            }
+            if (robot_joints[j].prismatic) v = dot3(d->z[j], fl);
+            else v = dot3(d->z[j], fa) + dot3(vz[j], fl);
             M[i * ROBOT_NQ + j] = v;
             M[j * ROBOT_NQ + i] = v;
         }
@@ -373,6 +419,10 @@ void rbd_bias_forces(const RbdData *d, const double gravity[3], double *c)
         const double *w = d->w[i];
         const double *rc = d->rc[i];
         double ac[3], t[3], t2[3], Iw_w[3], Ia[3], n[3];
+        if (massless(&robot_joints[i])) {
+            for (k = 0; k < 3; ++k) F[i][k] = N[i][k] = 0.0;
+            continue;
+        }
         /* COM acceleration (qdd = 0) */
         cross3(d->ab[i], rc, t);
         cross3(w, rc, t2);
