@@ -268,3 +268,91 @@ def test_paper_object_poles_on_the_trajectory(paper_loop_settled):
     assert len(sq) == 2 and all(-70 < z.real < -50 for z in sq)  # ~ s^2 + kP d s + kP k (DESIGN.md sec. 5)
     fast = [complex(*e["s"]) for e in ms if e["label"] == "null-space joints" and complex(*e["s"]).real < -1000]
     assert fast  # the fast null-space damping modes Bj M^-1 (DESIGN.md sec. 6)
+
+
+# ---------------------------------------------------------------- the continuous plant linearization
+def test_paper_closed_loop_continuous_and_one_step_methods_agree(paper_loop):
+    """Closed-loop poles with the plant linearized from its rates vs from its RK4 one-step map."""
+    from cosim.linear_scenario import linearize_scenario
+    loop, _ = paper_loop
+    assert loop.plant.method == "one-step"  # auto: explicit RK4 plant
+    cont, _ = linearize_scenario("paper-position-only", EQ, plant_kwargs={"method": "continuous"})
+    assert cont.plant.method == "continuous"
+    ea = np.linalg.eigvals(closed_loop_matrix(loop))
+    eb = np.linalg.eigvals(closed_loop_matrix(cont))
+    # poles faster than 10 rad/s: relative; the slow cluster (drift of the non-equilibrium start, near-defective)
+    # moves with the RK4 error of the one-step model (0.6 1/s at h = 0.25 ms, 0.18 1/s at 31 us): absolute
+    fast = max(max(np.min(np.abs(y - s)) / abs(s) for s in x if abs(s) >= 10.0) for x, y in ((ea, eb), (eb, ea)))
+    slow = max(max(np.min(np.abs(y - s)) for s in x if abs(s) < 10.0) for x, y in ((ea, eb), (eb, ea)))
+    h1 = max_stable_macro_step(loop)["max_stable_macro_step_s"]
+    h2 = max_stable_macro_step(cont)["max_stable_macro_step_s"]
+    print(f"paper closed loop, one-step vs continuous: poles |s| >= 10 rad/s max rel. difference {fast:.4f}, "
+          f"slow poles max abs. difference {slow:.3f} 1/s; largest stable macro step {h1 * 1e3:.4f} vs {h2 * 1e3:.4f} ms")
+    assert fast < 0.02
+    assert slow < 1.5
+    assert h2 == pytest.approx(h1, rel=0.02)
+
+
+@pytest.fixture(scope="module")
+def flexible_loop():
+    """flexible-squeeze (generalized-alpha plant, stiff beam) linearized at t = 0.5 s (squeeze established)."""
+    pytest.importorskip("exudyn")
+    from cosim.linear_scenario import linearize_scenario
+    return linearize_scenario("flexible-squeeze", t_op=0.5)
+
+
+def test_flexible_squeeze_continuous_loop_is_stable(flexible_loop):
+    loop, _ = flexible_loop
+    assert loop.plant.method == "continuous" and loop.n == 88
+    s = np.linalg.eigvals(closed_loop_matrix(loop))
+    fast = s[np.abs(s) > 10.0]
+    print(f"flexible-squeeze continuous loop: {s.size} poles, fastest |s| {np.max(np.abs(s)):.4g} 1/s, "
+          f"max Re (|s| > 10 rad/s) {fast.real.max():.3f}, max Re overall {s.real.max():.3f} 1/s")
+    assert np.max(np.abs(s)) > 5e4  # the stiff beam / contact modes are in the model
+    assert fast.real.max() < 0.0  # every mode faster than 10 rad/s is damped
+    assert s.real.max() < 0.5  # slow drift of the free null-space / object DOFs (Kj = 0, position-only) only
+    assert growth_rate(loop, 5e-4) <= max(0.0, s.real.max()) + 0.01  # the default 0.5 ms is stable
+
+
+def test_flexible_squeeze_max_stable_macro_step_matches_cosim(flexible_loop):
+    """0.5 ms and 0.8 x predicted: stable co-simulation; 1.2 x predicted: diverges (plant at a 50 us step).
+
+    With the scenario's 0.25 ms generalized-alpha step the co-simulation stays stable at 1.2 x:
+    the integrator's numerical damping of the fast arm modes; at 50 us it follows the
+    continuous plant that the model describes.
+    """
+    from cosim.master import run_scenario
+    loop, _ = flexible_loop
+    Hs = max_stable_macro_step(loop)["max_stable_macro_step_s"]
+    print(f"flexible-squeeze predicted largest stable macro step (gauss-seidel): {Hs * 1e3:.4f} ms")
+    assert 5e-4 < Hs < 2e-3
+    for H, stable, ov in ((5e-4, True, {}), (0.8 * Hs, True, {}), (1.2 * Hs, False, {"plant.step_size": 5e-5})):
+        n = 240
+        r = run_scenario("flexible-squeeze", overrides={"simulation.record_interval": H, **ov}, t_end=n * H,
+                         macro_step=H, plots=False)
+        if r.summary["status"] != "ok":
+            grew = True
+        else:
+            qd = r["qd"]
+            a = np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
+            grew = a[-30:].mean() > a[5:35].mean()
+        assert grew != stable, f"H = {H:.4g} s: expected {'stable' if stable else 'growing'} ({r.summary.get('failure')})"
+
+
+@pytest.mark.filterwarnings("ignore:logm result may be inaccurate")
+def test_linearize_command_flexible_squeeze(tmp_path):
+    pytest.importorskip("exudyn")
+    import argparse
+    from cosim.linear_scenario import add_linearize_parser, linearize_command
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    add_linearize_parser(sub)
+    args = parser.parse_args(["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels"])
+    assert linearize_command(args) == 0
+    poles = json.loads((tmp_path / "poles.json").read_text())
+    stab = json.loads((tmp_path / "stability.json").read_text())
+    assert poles["plant_linearization_method"] == "continuous" and len(poles["continuous_poles"]) == 88
+    assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3
+    forced = parser.parse_args(["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels",
+                                "--plant-method", "one-step"])
+    assert linearize_command(forced) == 1  # no real logm: a clear error, not a crash
