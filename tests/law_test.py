@@ -236,13 +236,16 @@ def _spd_with_spectrum(rng, lam):
     return 0.5 * (C + C.T)
 
 
+@pytest.mark.parametrize("warm", [None, 1e-6, -1e-6, 3e-4, -3e-4, 0.5])
 @pytest.mark.parametrize("case", ["random", "ill", "double_min", "near_double_min", "double_max", "equal",
                                   "singular", "tiny_scale"])
 @pytest.mark.parametrize("m", [1, 2, 5, 9, 12])
-def test_gram_extreme_eigenvalues_match_numpy(case, m):
+def test_gram_extreme_eigenvalues_match_numpy(case, m, warm):
     """Extreme eigenvalues of J_hat J_hat^T as the Gram path computes them (Householder +
     Laguerre with a certified bracket, bisection fallback) against numpy's eigvalsh,
-    including clustered and (near-)multiple extreme eigenvalues, where Laguerre is slowest."""
+    including clustered and (near-)multiple extreme eigenvalues, where Laguerre is slowest.
+    warm: relative offset of the warm start from the true extremes (outward > 0, inward < 0,
+    which must fall back to the cold start); None: cold."""
     lib = _lib("two_arm_humanoid")
     rng = np.random.default_rng(100 * m + len(case))
     lam = {"random": rng.uniform(0.1, 3.0, m), "ill": np.geomspace(1e-6, 1.0, m),
@@ -254,7 +257,10 @@ def test_gram_extreme_eigenvalues_match_numpy(case, m):
     C = _spd_with_spectrum(rng, lam)
     ref = np.linalg.eigvalsh(C)
     lmin, lmax = ctypes.c_double(), ctypes.c_double()
-    assert lib.law_test_extremes(m, ptr(np.ascontiguousarray(C)), ctypes.byref(lmin), ctypes.byref(lmax)) == 0
+    wp = None
+    if warm is not None:
+        wp = ptr(np.array([ref[0] * (1 - warm), ref[-1] * (1 + warm)]))
+    assert lib.law_test_extremes(m, ptr(np.ascontiguousarray(C)), wp, ctypes.byref(lmin), ctypes.byref(lmax)) == 0
     tol = 1e-13 * ref[-1]
     assert lmin.value == pytest.approx(ref[0], rel=1e-9, abs=tol)
     assert lmax.value == pytest.approx(ref[-1], rel=1e-9, abs=tol)

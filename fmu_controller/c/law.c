@@ -364,7 +364,8 @@ int law_annihilator(int rigid, int nc, const double *r, const double *G, const i
             for (int i = 0; i < rows; i++) {
                 double n = sqrt(dotn(nx, E + (size_t)i * nx, E + (size_t)i * nx));
                 if (n > 0.0)
-                    for (int j = 0; j < nx; j++) E[(size_t)i * nx + j] /= n;
+                    for (int j = 0; j < nx; j++)
+                        if (E[(size_t)i * nx + j] != 0.0) E[(size_t)i * nx + j] /= n;
             }
             *is_explicit = 1;
             return rows;
@@ -508,13 +509,45 @@ static int pinv_apply(int m, int n, const double *Ut, const double *s, const dou
  * ancestor of k.  For two 7-joint arms this is two dense 7x7 problems instead of one
  * 14x14.  Returns -1 if M is not (numerically) positive definite, -2 if the numbering is
  * not parents-first (the caller then uses the dense Cholesky). */
+/* 1 if every joint's parent is the previous joint or none (unbranched chains numbered
+ * consecutively, like two 7-joint arms): the ancestors of k are then root(k) .. k-1 */
+static int tree_is_chains(int n, int *root) {
+    for (int k = 0; k < n; k++) {
+        int pa = robot_joints[k].parent;
+        if (pa < 0) root[k] = k;
+        else if (pa == k - 1) root[k] = root[k - 1];
+        else return 0;
+    }
+    return 1;
+}
+
 static int tree_ltl(int n, double *H) {
     double dmax = 0.0;
+    int root[NQ];
     for (int k = 0; k < n; k++) {
         if (robot_joints[k].parent >= k) return -2;
         if (H[k * n + k] > dmax) dmax = H[k * n + k];
     }
     double tol = 1e-14 * dmax;
+    if (n <= NQ && tree_is_chains(n, root)) {
+        /* the same operations as below with the ancestor walks as index ranges (each
+         * entry is updated once per k, so the order does not change any result) */
+        for (int k = n - 1; k >= 0; k--) {
+            double d = H[k * n + k];
+            if (!(d > tol) || !isfinite(d)) return -1;
+            d = sqrt(d);
+            H[k * n + k] = d;
+            double *hk = H + k * n;
+            const int r = root[k];
+            for (int i = r; i < k; i++) hk[i] /= d;
+            for (int i = r; i < k; i++) {
+                double *hi = H + i * n;
+                const double hki = hk[i];
+                for (int j = r; j <= i; j++) hi[j] -= hki * hk[j];
+            }
+        }
+        return 0;
+    }
     for (int k = n - 1; k >= 0; k--) {
         double d = H[k * n + k];
         if (!(d > tol) || !isfinite(d)) return -1;
@@ -529,6 +562,21 @@ static int tree_ltl(int n, double *H) {
 
 /* solve L^T L x = b in place (L from tree_ltl) */
 static void tree_ltl_solve(int n, const double *L, double *x) {
+    int root[NQ];
+    if (n <= NQ && tree_is_chains(n, root)) {
+        for (int k = n - 1; k >= 0; k--) {
+            const double *lk = L + k * n;
+            const double xk = (x[k] /= lk[k]);
+            for (int i = root[k]; i < k; i++) x[i] -= lk[i] * xk;
+        }
+        for (int k = 0; k < n; k++) {
+            const double *lk = L + k * n;
+            double acc = x[k];
+            for (int i = k - 1; i >= root[k]; i--) acc -= lk[i] * x[i]; /* same order as the walk */
+            x[k] = acc / lk[k];
+        }
+        return;
+    }
     for (int k = n - 1; k >= 0; k--) {
         x[k] /= L[k * n + k];
         for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) x[i] -= L[k * n + i] * x[k];
@@ -703,7 +751,9 @@ static int tri_extreme_laguerre(int m, const double *d, const double *e2, double
     return -1;
 }
 
-static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
+/* warm: NULL, or last step's {lambda_min, lambda_max} of a nearby matrix (Laguerre then
+ * starts just outside them if that is still outside the spectrum, else cold) */
+static void sym_extremes(int m, const double *C, double *lmax, double *lmin, const double *warm) {
     double A[NX * NX], d[NX], e[NX], v[NX], pv[NX];
     memcpy(A, C, (size_t)m * m * sizeof(double));
     /* Householder tridiagonalisation; only the lower triangle of A is kept up to date */
@@ -758,8 +808,14 @@ static void sym_extremes(int m, const double *C, double *lmax, double *lmin) {
     /* C is PSD: lambda_min in [0, min d], lambda_max in [max d, Gershgorin].  Laguerre from
      * the outer ends (to 1e-12 relative); bisection if it refuses. */
     double pivmin = 1e-290 + 1e-300 * scale;
-    int ok_min = tri_extreme_laguerre(m, d, e2, fmax(lo, 0.0) - pad, -1, pivmin, 1e-12, lmin) == 0;
-    int ok_max = tri_extreme_laguerre(m, d, e2, hi + pad, +1, pivmin, 1e-12, lmax) == 0;
+    const double x0min = fmax(lo, 0.0) - pad, x0max = hi + pad;
+    int ok_min = 0, ok_max = 0;
+    if (warm && warm[0] > 0.0 && warm[0] * (1.0 - 1e-4) > x0min)
+        ok_min = tri_extreme_laguerre(m, d, e2, warm[0] * (1.0 - 1e-4), -1, pivmin, 1e-12, lmin) == 0;
+    if (warm && warm[1] > 0.0 && warm[1] * (1.0 + 1e-4) < x0max)
+        ok_max = tri_extreme_laguerre(m, d, e2, warm[1] * (1.0 + 1e-4), +1, pivmin, 1e-12, lmax) == 0;
+    if (!ok_min) ok_min = tri_extreme_laguerre(m, d, e2, x0min, -1, pivmin, 1e-12, lmin) == 0;
+    if (!ok_max) ok_max = tri_extreme_laguerre(m, d, e2, x0max, +1, pivmin, 1e-12, lmax) == 0;
     if (!ok_min || !ok_max) {
         double bmin, bmax;
         bisect_extremes(m, d, e2, fmax(lo, 0.0) - pad, dmin + pad, dmax - pad, hi + pad, &bmin, &bmax);
@@ -789,8 +845,13 @@ static int gram_solve(int m, int n, LawWork *w, double sigma_min, double *qdd, d
     memcpy(L, C, (size_t)m * m * sizeof(double));
     if (la_cholesky(m, L) != 0) return -1;
     double lmax, lmin;
-    sym_extremes(m, C, &lmax, &lmin);
-    if (!(lmin > 0.0) || !(lmax > 0.0)) return -1;
+    double warm[2] = {w->gram_lmin, w->gram_lmax};
+    sym_extremes(m, C, &lmax, &lmin, w->gram_rows == m ? warm : NULL);
+    w->gram_rows = 0;
+    if (!(lmin > 0.0) || !(lmax > 0.0) || !isfinite(lmax)) return -1;
+    w->gram_lmin = lmin;
+    w->gram_lmax = lmax;
+    w->gram_rows = m;
     *smax = sqrt(lmax);
     *smin = sqrt(lmin);
     if (*smin < LAW_GRAM_MARGIN * sigma_min || *smin < LAW_GRAM_RCOND * *smax) return -1;
@@ -1010,7 +1071,29 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     out->jhat_cond = (smin > 0.0) ? smax / smin : INFINITY;
 
     /* tau = M qdd* + c - tau_f   (20), optional clipping */
-    la_matvec(NQ, NQ, in->M, out->qdd_cmd, out->tau);
+    {
+        /* M[i][j] != 0 only for i, j ancestor / descendant of each other (the tree sparsity
+         * tree_ltl relies on too): row i lives in [first ancestor, last descendant] */
+        int mlo[NQ], mhi[NQ], parents_first = 1;
+        for (int i = 0; i < NQ; i++) {
+            int pa = robot_joints[i].parent;
+            if (pa >= i) parents_first = 0;
+            mlo[i] = (pa >= 0 && pa < i) ? mlo[pa] : i; /* root of i's tree: its smallest index */
+            mhi[i] = i + 1;
+        }
+        for (int i = NQ - 1; i >= 0; i--) {
+            int pa = robot_joints[i].parent;
+            if (pa >= 0 && pa < i && mhi[i] > mhi[pa]) mhi[pa] = mhi[i]; /* last descendant + 1 */
+        }
+        if (!parents_first)
+            for (int i = 0; i < NQ; i++) { mlo[i] = 0; mhi[i] = NQ; }
+        for (int i = 0; i < NQ; i++) {
+            const double *mi = in->M + (size_t)i * NQ;
+            double acc = 0.0;
+            for (int j = mlo[i]; j < mhi[i]; j++) acc += mi[j] * out->qdd_cmd[j];
+            out->tau[i] = acc;
+        }
+    }
     out->clipped = 0;
     for (int i = 0; i < NQ; i++) {
         out->tau[i] += in->c[i] - tauf[i];
@@ -1044,8 +1127,8 @@ int law_test_pinv(int m, int n, const double *A, const double *b, const double *
     return pinv_apply(m, n, Ut, s, V, b, z, sigma_min, lambda_max, x, y, NULL, NULL);
 }
 
-int law_test_extremes(int m, const double *C, double *lmin, double *lmax) {
+int law_test_extremes(int m, const double *C, const double *warm, double *lmin, double *lmax) {
     if (m < 1 || m > NX) return -1;
-    sym_extremes(m, C, lmax, lmin);
+    sym_extremes(m, C, lmax, lmin, warm);
     return 0;
 }

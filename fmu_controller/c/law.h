@@ -140,6 +140,8 @@ typedef struct {
     int jhat_lo[LAW_NX], jhat_hi[LAW_NX];  /* J_hat row i is zero outside columns [lo, hi) */
     double Mo_key[36], Mo_L[36];           /* Cholesky factor of Mo, reused while Mo is unchanged */
     int Mo_ok;                             /* Mo_L holds the factor of Mo_key              */
+    double gram_lmin, gram_lmax;           /* extreme eigenvalues of J_hat J_hat^T, last Gram step */
+    int gram_rows;                         /* rows of that warm start (0: none)           */
 } LawWork;
 
 /* ---- building blocks (all pure) ----------------------------------------------------- */
@@ -195,7 +197,8 @@ int law_test_annihilator(int task, const int *task_mask, int method, const doubl
 int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
                   double sigma_min, double lambda_max, double *x, double *y, double *s);
 /* Extreme eigenvalues of a symmetric PSD m x m matrix C (m <= ROBOT_NX) as the Gram path
- * computes them (Householder + Laguerre, bisection fallback); returns 0, -1 for bad m. */
-int law_test_extremes(int m, const double *C, double *lmin, double *lmax);
+ * computes them (Householder + Laguerre, bisection fallback), optionally warm-started from
+ * warm = {lambda_min, lambda_max} of a nearby matrix (NULL: cold); returns 0, -1 for bad m. */
+int law_test_extremes(int m, const double *C, const double *warm, double *lmin, double *lmax);
 
 #endif
