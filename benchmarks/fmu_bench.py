@@ -8,8 +8,10 @@ Builds the FMI 2 FMU, then
 * fmpy: the same loop through fmpy's low-level ``FMU2Slave`` API (``setReal``, ``doStep``,
   ``getReal``), timed with ``time.perf_counter_ns``.
 
-Prints medians (microseconds) and the fmpy / C ratio.  No asserts: figures only.
-Usage: ``python benchmarks/fmu_bench.py [--steps N] [--repeats R] [--robot NAME]``.
+Prints medians (microseconds) and the fmpy / C ratio.  With ``--instructions`` (needs
+valgrind) also the instructions per ``fmi2DoStep`` of the C driver, counted by callgrind
+(repeatable on a noisy machine, unlike the wall-clock medians).  No asserts: figures only.
+Usage: ``python benchmarks/fmu_bench.py [--steps N] [--repeats R] [--robot NAME] [--instructions]``.
 """
 from __future__ import annotations
 
@@ -50,7 +52,9 @@ def vrs(md, base: str) -> list[int]:
     return [v.valueReference for v in md.modelVariables if v.name.startswith(base + "[")]
 
 
-def bench_c(unzipdir: str, md, q0: np.ndarray, nx: int, steps: int, repeats: int, work: Path) -> tuple[list, list]:
+def bench_c(unzipdir: str, md, q0: np.ndarray, nx: int, steps: int, repeats: int,
+            work: Path) -> tuple[list, list, list]:
+    """Medians per repeat of doStep and set+doStep+get [ns], and the driver's command line."""
     exe = work / "bench_dostep"
     cc = os.environ.get("CC") or shutil.which("cc") or "gcc"
     subprocess.run([cc, "-std=c99", "-O2", "-Wall", "-I", str(fmi_include_dir(2)), str(HERE / "bench_dostep.c"),
@@ -61,7 +65,24 @@ def bench_c(unzipdir: str, md, q0: np.ndarray, nx: int, steps: int, repeats: int
             str(vrs(md, "tau")[0]), str(nx), str(steps), str(repeats), *[repr(float(x)) for x in q0]]
     out = subprocess.run(args, check=True, capture_output=True, text=True).stdout.split("\n")
     rows = [list(map(float, line.split())) for line in out if line.strip()]
-    return [r[0] for r in rows], [r[1] for r in rows]
+    return [r[0] for r in rows], [r[1] for r in rows], args
+
+
+def count_instructions(exe: Path, args: list[str], steps: int, work: Path) -> float | None:
+    """Instructions per fmi2DoStep of the C driver under callgrind (one repeat), or None
+    without valgrind."""
+    vg = shutil.which("valgrind")
+    if not vg:
+        return None
+    out = work / "callgrind.out"
+    args = list(args)
+    args[8], args[9] = str(steps), "1"  # STEPS, REPEATS
+    subprocess.run([vg, "--tool=callgrind", f"--callgrind-out-file={out}", "--toggle-collect=fmi2DoStep",
+                    str(exe), *args[1:]], check=True, capture_output=True, text=True)
+    for line in out.read_text().splitlines():
+        if line.startswith("totals:") or line.startswith("summary:"):
+            return int(line.split()[1]) / steps
+    return None
 
 
 def bench_fmpy(unzipdir: str, md, q0: np.ndarray, nx: int, steps: int, repeats: int) -> tuple[list, list]:
@@ -108,7 +129,9 @@ def main(argv=None) -> None:
     p.add_argument("--robot", default="two_arm_humanoid")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--instructions", action="store_true", help="also count instructions per doStep (valgrind)")
     a = p.parse_args(argv)
+    instr = None
     model = load_robot(a.robot)
     q0 = start_pose(a.robot, model.nq)
     with tempfile.TemporaryDirectory() as tmp:
@@ -116,7 +139,9 @@ def main(argv=None) -> None:
         fmu = build_fmu(a.robot, 2, work)
         unzipdir = extract(str(fmu), unzipdir=str(work / "x"))
         md = read_model_description(unzipdir)
-        c_step, c_io = bench_c(unzipdir, md, q0, model.nx, a.steps, a.repeats, work)
+        c_step, c_io, c_args = bench_c(unzipdir, md, q0, model.nx, a.steps, a.repeats, work)
+        if a.instructions:
+            instr = count_instructions(work / "bench_dostep", c_args, min(a.steps, 1000), work)
         p_step, p_io = bench_fmpy(unzipdir, md, q0, model.nx, a.steps, a.repeats)
     us = lambda v: statistics.median(v) / 1000.0  # noqa: E731
     print(f"robot {a.robot}: nq = {model.nq}, nx = {model.nx}; {a.steps} steps x {a.repeats} repeats, h = 0.5 ms")
@@ -126,6 +151,8 @@ def main(argv=None) -> None:
     print(f"per-repeat C doStep medians [us]: {', '.join(f'{x / 1000:.2f}' for x in c_step)}")
     print(f"per-repeat fmpy doStep medians [us]: {', '.join(f'{x / 1000:.2f}' for x in p_step)}")
     print(f"real-time factor at h = 0.5 ms (C doStep only): {500.0 / us(c_step):.0f}x")
+    if a.instructions:
+        print("instructions per doStep (callgrind): " + (f"{instr:.0f}" if instr is not None else "valgrind not found"))
 
 
 if __name__ == "__main__":
