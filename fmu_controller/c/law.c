@@ -612,7 +612,8 @@ static void grasp_gram(int rigid, int nc, const double *r, double *A) {
 /* Extreme eigenvalues of the symmetric m x m matrix C: Householder tridiagonalisation
  * (no eigenvectors), then Laguerre iterations with a certified bracket (tri_extreme_laguerre,
  * to 1e-12 relative, typically 2-4 iterations); bisection on Sturm sequence counts to 1e-10
- * relative is the fallback.  No warm start needed. */
+ * relative is the fallback.  Laguerre starts just outside last step's extremes when they
+ * are still outside the spectrum (1-2 iterations), else from the Gershgorin bounds. */
 /* Number of eigenvalues of the tridiagonal (d, e) below x: sign changes of the Sturm
  * sequence p_k = det(T_k - x I) by the three-term recurrence (multiplications only, so the
  * dependent chain is short; rescaled to stay in range, signs are all that matter). */

@@ -40,8 +40,10 @@
  *   approximately meets the object task.  (I - J_hat^+ J_hat with the damped inverse
  *   would not be idempotent there; not used.)
  * - Fast path (the usual case): if J_hat J_hat^T has a Cholesky factor and its extreme
- *   eigenvalues (Householder tridiagonalisation + Laguerre to 1e-12 relative with a certified
- *   bracket, bisection on Sturm counts as the fallback) give sigma_min >= LAW_GRAM_MARGIN * pinv_sigma_min and
+ *   eigenvalues (Householder tridiagonalisation, then Laguerre iterations from outside the
+ *   spectrum, warm-started from the previous step's extremes, stopped once a certified
+ *   bracket is below 1e-12 relative; bisection on Sturm counts to 1e-10 as the fallback)
+ *   give sigma_min >= LAW_GRAM_MARGIN * pinv_sigma_min and
  *   sigma_min >= LAW_GRAM_RCOND * sigma_max, then no singular value would be damped and
  *   the SVD formulas above reduce exactly to J_hat^+ = J_hat^T (J_hat J_hat^T)^-1 and
  *   N = I - J_hat^+ J_hat; q_dd* = z + J_hat^+ (b - J_hat z) with z = q_dd_ns* then needs
@@ -56,6 +58,10 @@
  *   returned in LawOutput.e_int and integrated by the caller after the step.
  * - Mj = M: M is factorised as L^T L along the kinematic tree (no fill-in; two 7x7
  *   problems for the two arms); dense Cholesky if joints are not numbered parents-first.
+ * - Sparsity used for speed, never changing a result (skipped terms are exact zeros):
+ *   J rows are zero outside their column span (the contact's ancestors), J_hat rows
+ *   outside the union of the spans E combines, M outside ancestor/descendant pairs.
+ *   The Cholesky factor of Mo is cached in LawWork while Mo is unchanged.
  */
 #ifndef LAW_H
 #define LAW_H

@@ -140,18 +140,27 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
         d->qd[i] = qdi;
         if (is_identity(jt->R0)) memcpy(RpR0, Rp, sizeof RpR0);
         else mul33(Rp, jt->R0, RpR0);
-        mul3v(RpR0, jt->axis, d->z[i]); /* world axis: unchanged by the joint's own motion */
-        mul3v(Rp, jt->p0, r);
+        const int ax = coordinate_axis(jt->axis);
+        /* joint origin on the parent's (p0 = 0 exactly): r = 0 and every product with r
+         * below vanishes; skipped, which leaves the sums bitwise unchanged */
+        const int at_parent = jt->p0[0] == 0.0 && jt->p0[1] == 0.0 && jt->p0[2] == 0.0;
+        if (ax != 0) { /* world axis = +-column of RpR0 (exactly what the product gives) */
+            const int a = ax > 0 ? ax - 1 : -ax - 1;
+            for (k = 0; k < 3; ++k) d->z[i][k] = ax > 0 ? RpR0[3 * k + a] : -RpR0[3 * k + a];
+        } else {
+            mul3v(RpR0, jt->axis, d->z[i]); /* world axis: unchanged by the joint's own motion */
+        }
+        if (at_parent) r[0] = r[1] = r[2] = 0.0;
+        else mul3v(Rp, jt->p0, r);
         if (jt->prismatic) {
             memcpy(d->R[i], RpR0, sizeof RpR0);
             for (k = 0; k < 3; ++k) r[k] += d->z[i][k] * qi;
         } else {
-            const int ax = coordinate_axis(jt->axis);
             if (ax != 0) {
                 /* rotation about +-e_k: only the two other columns of RpR0 change */
                 const int a = ax > 0 ? ax - 1 : -ax - 1;
-                const int c1 = (a + 1) % 3, c2 = (a + 2) % 3;
-                const double sq = ax > 0 ? sin(qi) : -sin(qi), cq = cos(qi);
+                const int c1 = a == 2 ? 0 : a + 1, c2 = a == 0 ? 2 : a - 1; /* (a + 1) % 3, (a + 2) % 3 */
+                const double sn = sin(qi), sq = ax > 0 ? sn : -sn, cq = cos(qi);
                 double *Ri = d->R[i];
                 for (k = 0; k < 3; ++k) {
                     const double x = RpR0[3 * k + c1], y = RpR0[3 * k + c2];
@@ -169,34 +178,46 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
             d->p[i][k] = pp[k] + r[k];
             zq[k] = d->z[i][k] * qdi;
         }
-        /* velocities */
-        cross3(wp, r, t);
-        if (jt->prismatic) {
-            for (k = 0; k < 3; ++k) {
-                d->w[i][k] = wp[k];
-                d->v[i][k] = vp[k] + t[k] + zq[k];
-            }
-        } else {
+        if (at_parent && !jt->prismatic) {
+            /* revolute about an axis through the parent's origin: v, lb as the parent's */
+            double wzq[3];
+            cross3(wp, zq, wzq);
             for (k = 0; k < 3; ++k) {
                 d->w[i][k] = wp[k] + zq[k];
-                d->v[i][k] = vp[k] + t[k];
+                d->v[i][k] = vp[k];
+                d->ab[i][k] = abp[k] + wzq[k];
+                d->lb[i][k] = lbp[k];
             }
-        }
-        /* accelerations for qdd = 0 */
-        {
-            double a1[3], a2[3], wzq[3];
-            cross3(abp, r, a1);
-            cross3(wp, t, a2); /* w_p x (w_p x r) */
-            cross3(wp, zq, wzq);
+        } else {
+            /* velocities */
+            cross3(wp, r, t);
             if (jt->prismatic) {
                 for (k = 0; k < 3; ++k) {
-                    d->ab[i][k] = abp[k];
-                    d->lb[i][k] = lbp[k] + a1[k] + a2[k] + 2.0 * wzq[k];
+                    d->w[i][k] = wp[k];
+                    d->v[i][k] = vp[k] + t[k] + zq[k];
                 }
             } else {
                 for (k = 0; k < 3; ++k) {
-                    d->ab[i][k] = abp[k] + wzq[k];
-                    d->lb[i][k] = lbp[k] + a1[k] + a2[k];
+                    d->w[i][k] = wp[k] + zq[k];
+                    d->v[i][k] = vp[k] + t[k];
+                }
+            }
+            /* accelerations for qdd = 0 */
+            {
+                double a1[3], a2[3], wzq[3];
+                cross3(abp, r, a1);
+                cross3(wp, t, a2); /* w_p x (w_p x r) */
+                cross3(wp, zq, wzq);
+                if (jt->prismatic) {
+                    for (k = 0; k < 3; ++k) {
+                        d->ab[i][k] = abp[k];
+                        d->lb[i][k] = lbp[k] + a1[k] + a2[k] + 2.0 * wzq[k];
+                    }
+                } else {
+                    for (k = 0; k < 3; ++k) {
+                        d->ab[i][k] = abp[k] + wzq[k];
+                        d->lb[i][k] = lbp[k] + a1[k] + a2[k];
+                    }
                 }
             }
         }
