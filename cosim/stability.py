@@ -186,7 +186,7 @@ def continuous_closed_loop(loop: LoopModel, inputs: Sequence[str] | None = None,
     if outputs is None:
         outputs = list(P.output_labels)
     return ct.interconnect([P, C], inplist=list(inputs), outlist=list(outputs), inputs=list(inputs),
-                           outputs=list(outputs), name="closed_loop")
+                           outputs=list(outputs), name="closed_loop", check_unused=False)
 
 
 def discrete_closed_loop(loop: LoopModel, H: float, order: str = "gauss-seidel",
@@ -217,7 +217,7 @@ def discrete_closed_loop(loop: LoopModel, H: float, order: str = "gauss-seidel",
         systems.append(delay)
     systems.append(Cd)
     return ct.interconnect(systems, inplist=list(inputs), outlist=list(outputs), inputs=list(inputs),
-                           outputs=list(outputs), name=f"closed_loop_{order}")
+                           outputs=list(outputs), name=f"closed_loop_{order}", check_unused=False)
 
 
 # --------------------------------------------------------------------------------------
