@@ -97,7 +97,7 @@ def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *
     """Set up plant and FMU as the master does, and (optionally) run to ``t_op`` (Gauss-Seidel)."""
     from .connections import MASTER_TO_FMU
     from .fmu_io import ControllerFMU
-    from .master import CoSimulation
+    from .master import CoSimulation, initialize_controller
     from .profiles import SignalProfile
     from .scenario import load_scenario
 
@@ -110,21 +110,7 @@ def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *
     refs = {c.target: SignalProfile(c.target, tb.size(c), sc.references.get(c.target, ())) for c in MASTER_TO_FMU}
     t0 = float(plant.time)
     m = plant.measure()
-    f.instantiate(t0)
-    for name, vals in sc.controller.items():
-        f.set_values(name, vals)
-    f.enter_initialization()
-    tb.copy_measurements(m, u)
-    refs["q_ref"].bind(m["q"])
-    for c in MASTER_TO_FMU:
-        u[tb.input_slice[c.target]] = refs[c.target].evaluate(t0)
-    f.bind([c.target for c, _ in tb.inputs], [tb.size(c) for c, _ in tb.inputs], u,
-           [c.source for c, _ in tb.outputs], [tb.size(c) for c, _ in tb.outputs], y)
-    f.set_inputs()
-    f.exit_initialization()
-    f.get_outputs()
-    refs["y_ref"].bind(y[tb.output_slice["y_est"]])
-    u[tb.input_slice["y_ref"]] = refs["y_ref"].evaluate(t0)
+    initialize_controller(f, sc, tb, refs, m, u, y, t0)
     H = sc.macro_step
     t = t0
     for _ in range(int(round(t_op / H))):

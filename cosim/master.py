@@ -35,7 +35,7 @@ from .results import Channel, Recorder, Result, element_labels
 from .rotations import euler_xyz, rotation_angle
 from .scenario import DISTURBANCE_SIGNALS, REFERENCE_SIGNALS, Scenario, ScenarioError, load_scenario
 
-__all__ = ["CoSimulation", "run_scenario", "default_fmu_path", "SIM_SHORTCUTS"]
+__all__ = ["CoSimulation", "run_scenario", "default_fmu_path", "initialize_controller", "SIM_SHORTCUTS"]
 
 #: Keyword arguments of :func:`run_scenario` that map to ``simulation.<key>``.
 SIM_SHORTCUTS = ("t_end", "macro_step", "fmi_version", "order", "record_interval", "qd_max", "object_drift_max")
@@ -57,6 +57,33 @@ def default_fmu_path(robot: str, fmi_version: int) -> Path:
     except ImportError as exc:  # pragma: no cover - depends on the FMU package
         raise FMUError(f"fmu_controller.fmu_path is not available ({exc}); pass fmu=PATH") from exc
     return Path(fmu_path(Path(robot).stem if robot.endswith(".urdf") else robot, fmi_version))
+
+
+def initialize_controller(fmu: Any, scenario: Scenario, table: ConnectionTable, refs: Mapping[str, SignalProfile],
+                          measurement: Mapping[str, np.ndarray], u: np.ndarray, y: np.ndarray, t0: float) -> None:
+    """Start the controller FMU as every run does: the one start-up sequence of the master.
+
+    Instantiate at ``t0``, set the scenario's ``[controller]`` parameters, enter initialization,
+    apply the measurement and the references at ``t0`` through the input buffer ``u``, bind the
+    packed buffers ``u``/``y`` along ``table``, exit initialization (the FMU captures the grasp
+    offsets) and read the outputs into ``y``.  The reference base values are bound on the way:
+    ``q_ref`` to the measured start pose, ``y_ref`` to the FMU's ``y_est`` after initialization.
+    """
+    fmu.instantiate(t0)
+    for name, vals in scenario.controller.items():
+        fmu.set_values(name, vals)
+    fmu.enter_initialization()
+    table.copy_measurements(measurement, u)
+    refs["q_ref"].bind(measurement["q"])
+    for c in MASTER_TO_FMU:
+        u[table.input_slice[c.target]] = refs[c.target].evaluate(t0)
+    fmu.bind([c.target for c, _ in table.inputs], [table.size(c) for c, _ in table.inputs], u,
+             [c.source for c, _ in table.outputs], [table.size(c) for c, _ in table.outputs], y)
+    fmu.set_inputs()
+    fmu.exit_initialization()
+    fmu.get_outputs()
+    refs["y_ref"].bind(y[table.output_slice["y_est"]])
+    u[table.input_slice["y_ref"]] = refs["y_ref"].evaluate(t0)
 
 
 class _Failure(Exception):
@@ -195,21 +222,7 @@ class CoSimulation:
             m = plant.measure()
             p0 = np.array(m["object_position"], dtype=float)
             R0 = np.array(m["object_R"], dtype=float)
-            fmu.instantiate(t0)
-            for name, vals in sc.controller.items():
-                fmu.set_values(name, vals)
-            fmu.enter_initialization()
-            tb.copy_measurements(m, u)
-            refs["q_ref"].bind(m["q"])
-            for sig, s in ref_slices:
-                u[s] = sig.evaluate(t0)
-            fmu.bind([c.target for c, _ in tb.inputs], [tb.size(c) for c, _ in tb.inputs], u,
-                     [c.source for c, _ in tb.outputs], [tb.size(c) for c, _ in tb.outputs], y)
-            fmu.set_inputs()
-            fmu.exit_initialization()
-            fmu.get_outputs()
-            refs["y_ref"].bind(y[tb.output_slice["y_est"]])
-            u[tb.input_slice["y_ref"]] = refs["y_ref"].evaluate(t0)
+            initialize_controller(fmu, sc, tb, refs, m, u, y, t0)
             tau_applied[:] = y[s_tau]  # Jacobi: the output available at t0
             if self.progress:
                 from tqdm import tqdm
