@@ -498,7 +498,7 @@ def _implicit_solver(plant: Any) -> bool:
     opts = getattr(plant, "options", None)
     if getattr(opts, "solver", None) == "generalized_alpha":
         return True
-    return "Implicit" in type(getattr(plant, "_solver", None)).__name__
+    return "Implicit" in type(getattr(plant, "solver", None)).__name__
 
 
 def skew(w: np.ndarray) -> np.ndarray:
@@ -530,7 +530,7 @@ class ExudynODE2Rates:
     """Continuous state rate ``x' = f(x, tau)`` of a plant_exudyn plant, from Exudyn's solver.
 
     Coupling (plant_exudyn has no public rate method): uses ``plant.mbs`` (public, read
-    access), ``plant._solver`` (the initialized Exudyn ``MainSolverExplicit`` /
+    access), ``plant.solver`` (the initialized Exudyn ``MainSolverExplicit`` /
     ``MainSolverImplicitSecondOrder``: ``ComputeMassMatrix``, ``ComputeODE2RHS``,
     ``GetSystemMassMatrix``, ``GetSystemResidual``, ``GetODE2size``) and the public
     ``get_state`` / ``set_state`` / ``measure`` (the torque is set through the state's
@@ -554,9 +554,9 @@ class ExudynODE2Rates:
 
     def __init__(self, plant: Any, codec: StateCodec) -> None:
         if not self.supports(plant):
-            raise TypeError("continuous linearization needs a plant_exudyn plant (attributes 'mbs' and '_solver')")
+            raise TypeError("continuous linearization needs a plant_exudyn plant (attributes 'mbs' and 'solver')")
         self.plant, self.codec = plant, codec
-        self.mbs, self.solver = plant.mbs, plant._solver
+        self.mbs, self.solver = plant.mbs, plant.solver
         s = self.solver
         self.n = int(s.GetODE2size())
         if s.GetAEsize() or s.GetODE1size():
@@ -587,7 +587,7 @@ class ExudynODE2Rates:
     @staticmethod
     def supports(plant: Any) -> bool:
         """Whether ``plant`` exposes the Exudyn system and solver this class needs."""
-        s = getattr(plant, "_solver", None)
+        s = getattr(plant, "solver", None)
         return hasattr(plant, "mbs") and all(hasattr(s, f) for f in ("ComputeMassMatrix", "ComputeODE2RHS"))
 
     def _set(self, x: np.ndarray, u: np.ndarray) -> None:

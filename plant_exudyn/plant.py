@@ -489,6 +489,16 @@ class Plant:
         """The Exudyn MainSystem (read access for diagnostics; do not restructure it)."""
         return self._mbs
 
+    @property
+    def solver(self):
+        """The initialized Exudyn main solver (explicit RK4 or implicit generalized-alpha).
+
+        Read access for analysis tools such as ``cosim.linearize`` (mass matrix and ODE2
+        right-hand side at a state set with :meth:`set_state`); stepping it directly bypasses
+        the plant's time keeping and checks.
+        """
+        return self._solver
+
     def mass_matrix(self) -> np.ndarray:
         """Joint-space mass matrix ``M(q)`` of the arms at the current state (from Exudyn)."""
         return self._system_mass_matrix()[: self.nq, : self.nq]
