@@ -86,6 +86,17 @@ def initialize_controller(fmu: Any, scenario: Scenario, table: ConnectionTable, 
     u[table.input_slice["y_ref"]] = refs["y_ref"].evaluate(t0)
 
 
+def _interrupted(exc: BaseException) -> bool:
+    """True if a KeyboardInterrupt is in the cause/context chain of ``exc``."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 class _Failure(Exception):
     pass
 
@@ -292,8 +303,11 @@ class CoSimulation:
             # Ctrl-C on a long run: stop like a failure, so the results so far are written
             state["failure"] = f"interrupted by the user at t = {state['t']:.4f} s"
         except Exception as exc:  # PlantError and anything raised inside the plant or fmpy
-            name = type(exc).__name__
-            state["failure"] = f"{'plant' if name == 'PlantError' else name} failure at t = {state['t']:.4f} s: {exc}"
+            if _interrupted(exc):  # Ctrl-C inside a C extension surfaces as SystemError with the interrupt as cause
+                state["failure"] = f"interrupted by the user at t = {state['t']:.4f} s"
+            else:
+                name = type(exc).__name__
+                state["failure"] = f"{'plant' if name == 'PlantError' else name} failure at t = {state['t']:.4f} s: {exc}"
         finally:
             if bar is not None:
                 bar.close()
