@@ -34,18 +34,11 @@ from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from fmu_controller.build import fmi_include_dir  # noqa: E402
 from fmu_controller.package import build_fmu, platform_folder  # noqa: E402
-from fmu_controller.robot import load_robot  # noqa: E402
+from fmu_controller.robot import documented_q0, load_robot  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 
 
-def start_pose(robot: str, nq: int) -> np.ndarray:
-    q = np.zeros(nq)
-    if robot == "two_arm_humanoid":
-        q[3] = q[10] = np.pi / 2
-    else:
-        q[:] = 0.3 * np.sin(np.arange(1, nq + 1))
-    return q
 
 
 def vrs(md, base: str) -> list[int]:
@@ -133,7 +126,7 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     instr = None
     model = load_robot(a.robot)
-    q0 = start_pose(a.robot, model.nq)
+    q0 = documented_q0(model)
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         fmu = build_fmu(a.robot, 2, work)

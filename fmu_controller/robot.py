@@ -24,6 +24,7 @@ then rotates about (or slides along) ``axis`` expressed in its own frame.  Body 
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,6 +41,7 @@ __all__ = [
     "load_robot",
     "robot_urdf_path",
     "rpy_to_matrix",
+    "documented_q0",
 ]
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
@@ -312,3 +314,28 @@ def _load(path: Path, root: ET.Element) -> RobotModel:
         name=root.get("name", path.stem), urdf_path=path, joints=frozen, contacts=tuple(contacts),
         gravity=np.array([0.0, 0.0, -9.81]),
     )
+
+
+def documented_q0(robot: RobotModel) -> np.ndarray:
+    """Start pose documented in the robot's URDF, or zeros.
+
+    A URDF documents its start pose in an XML comment containing ``q0`` followed by ``=`` or
+    ``:`` and one value per joint (radians, or degrees if ``deg`` follows the values), e.g.
+    ``<!-- q0 = [0, 0, 0, 90, 0, ...] deg -->``.  The plant starts there by default and the
+    tests use it as the regular configuration of each robot.
+    """
+    n = robot.nq
+    try:
+        text = robot.urdf_path.read_text()
+    except OSError:
+        return np.zeros(n)
+    num = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+    for com in re.findall(r"<!--(.*?)-->", text, flags=re.S):
+        m = re.search(r"\bq0\b\s*[=:]\s*[\[(]?\s*((?:" + num + r"[\s,;]*){" + str(n) + r"})[\])]?\s*(deg|degree|degrees|rad)?",
+                      com)
+        if m:
+            vals = np.array([float(v) for v in re.findall(num, m.group(1))][:n])
+            if m.group(2) and m.group(2).startswith("deg"):
+                vals = np.deg2rad(vals)
+            return vals
+    return np.zeros(n)

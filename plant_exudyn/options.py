@@ -6,18 +6,17 @@ option and saying what is accepted.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Mapping
 
 import numpy as np
 
-from fmu_controller.robot import RobotModel
+from fmu_controller.robot import RobotModel, documented_q0
 
 from .disturbance import make_disturbance
 from .flexible import BeamParameters
 
-__all__ = ["PlantOptions", "parse_options", "documented_q0", "SOLVERS", "OBJECTS"]
+__all__ = ["PlantOptions", "parse_options", "SOLVERS", "OBJECTS"]
 
 SOLVERS = ("auto", "rk4", "generalized_alpha")
 OBJECTS = ("rigid", "flexible", "none")
@@ -53,34 +52,6 @@ class PlantOptions:
 
 
 _NAMES = {f.name for f in fields(PlantOptions)}
-
-
-def documented_q0(robot: RobotModel) -> np.ndarray:
-    """Initial pose of a robot: the paper pose for ``two_arm_humanoid``, else from the URDF comments.
-
-    A URDF may document its start pose in an XML comment containing ``q0`` followed by ``=`` or ``:``
-    and the joint values (radians, or degrees if the comment says ``deg`` right after them), e.g.
-    ``<!-- q0 = [0.1, 0.6, 0.9, ...] rad -->``.  Without such a comment all joints start at 0.
-    """
-    n = robot.nq
-    if robot.name == "two_arm_humanoid" and n == 14:
-        q = np.zeros(n)
-        q[3] = q[10] = math.pi / 2
-        return q
-    try:
-        text = robot.urdf_path.read_text()
-    except OSError:
-        return np.zeros(n)
-    num = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-    for com in re.findall(r"<!--(.*?)-->", text, flags=re.S):
-        m = re.search(r"\bq0\b\s*[=:]\s*[\[(]?\s*((?:" + num + r"[\s,;]*){" + str(n) + r"})[\])]?\s*(deg|degree|degrees|rad)?",
-                      com)
-        if m:
-            vals = np.array([float(v) for v in re.findall(num, m.group(1))][:n])
-            if m.group(2) and m.group(2).startswith("deg"):
-                vals = np.deg2rad(vals)
-            return vals
-    return np.zeros(n)
 
 
 def _finite_vec(name: str, v: Any, n: int) -> np.ndarray:

@@ -26,6 +26,7 @@ from fmpy.fmi3 import FMU3Slave
 
 from fmu_controller.build import OVERLAY_ENV, _c_files
 from fmu_controller.package import available_robots, build_fmu
+from fmu_controller.robot import documented_q0, load_robot
 
 _TMP = Path(tempfile.mkdtemp(prefix="fmus_"))
 
@@ -60,12 +61,9 @@ def unzipped(robot: str, fmi_version: int) -> str:
 
 
 def start_pose(robot: str, nq: int) -> np.ndarray:
-    """A regular start configuration: the paper's pose for the two-arm robot."""
-    q = np.zeros(nq)
-    if robot == "two_arm_humanoid":
-        q[3] = q[10] = np.pi / 2
-    else:
-        q[:] = 0.3 * np.sin(np.arange(1, nq + 1))
+    """A regular start configuration: the pose documented in the robot's URDF."""
+    q = documented_q0(load_robot(robot))
+    assert q.size == nq
     return q
 
 

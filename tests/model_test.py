@@ -14,7 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from clib import core_library
-from fmu_controller.robot import load_robot, robot_urdf_path
+from fmu_controller.robot import documented_q0, load_robot, robot_urdf_path
 from fmu_controller.variables import VARIABLES
 
 MODEL_OK, MODEL_ERROR = 0, 3
@@ -84,11 +84,8 @@ def _available(robot: str) -> bool:
 
 
 def start_pose(robot: str) -> np.ndarray:
-    if robot == "two_arm_humanoid":
-        q = np.zeros(14)
-        q[3] = q[10] = 90 * DEG
-        return q
-    return np.tile([0.0, -0.25, 0.45, 0.5485], 3)
+    """The start pose documented in the robot's URDF (the paper's pose for the two arms)."""
+    return documented_q0(load_robot(robot))
 
 
 ROBOTS = [pytest.param(r, marks=pytest.mark.skipif(not _available(r), reason=f"{r}.urdf missing"))

@@ -254,3 +254,24 @@ def test_link_with_two_parent_joints(tmp_path):
                          '<joint name="k" type="revolute"><parent link="a"/><child link="b"/></joint></robot>')
     with pytest.raises(ValueError, match="bad.urdf"):
         load_robot(p)
+
+
+# ---------------------------------------------------------------- documented start pose
+def test_documented_q0_of_the_two_arm_robot_is_the_paper_pose():
+    from fmu_controller.robot import documented_q0
+    q = documented_q0(load_robot("two_arm_humanoid"))
+    expected = np.zeros(14)
+    expected[[3, 10]] = np.pi / 2  # q4 = q11 = 90 deg (DESIGN.md sec. 4)
+    np.testing.assert_array_equal(q, expected)
+
+
+@pytest.mark.parametrize("comment, expected", [
+    ("", [0.0]),                                   # no comment: zeros
+    ("<!-- q0 = [0.25] -->", [0.25]),              # radians by default
+    ("<!-- q0: (30) deg -->", [np.pi / 6]),
+    ("<!-- q1 = 3, not a start pose -->", [0.0]),
+])
+def test_documented_q0_parses_the_urdf_comment(tmp_path, comment, expected):
+    from fmu_controller.robot import documented_q0
+    p = _write(tmp_path, _chain().replace('<robot name="r">', '<robot name="r">' + comment), "r.urdf")
+    np.testing.assert_allclose(documented_q0(load_robot(p)), expected, rtol=0, atol=1e-15)

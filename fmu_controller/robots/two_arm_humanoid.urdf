@@ -4,7 +4,10 @@
      Zero pose: both arms hang straight down. Right arm q1..q7, left arm q8..q14.
      Contact frames are massless links attached by fixed joints whose names start with
      "rigid_contact_" (6-DOF hand grasp) or "point_contact_" (3-DOF fingertip), in file order.
-     The "shoulder" links carry the shoulder inertia of Table I (0.2 kg m^2 about the q1 axis, no mass). -->
+     The "shoulder" links carry the shoulder inertia of Table I (0.2 kg m^2 about the q1 axis, no mass).
+     Start pose of the paper's experiment (sec. VII: lower arms pointing forward, q4 = q11 = 90 deg),
+     read by fmu_controller.robot.documented_q0:
+     q0 = [0, 0, 0, 90, 0, 0, 0, 0, 0, 0, 90, 0, 0, 0] deg -->
 <robot name="two_arm_humanoid">
   <link name="shoulders"/>
   <joint name="q1_r_shoulder_pitch" type="revolute">
