@@ -162,18 +162,34 @@ def _token(text_without_token: str) -> str:
     return "{%s-%s-%s-%s-%s}" % (h[:8], h[8:12], h[12:16], h[16:20], h[20:32])
 
 
+def _root(robot: RobotModel, fmi_version: int, token_attr: dict[str, str]) -> ET.Element:
+    """The ``fmiModelDescription`` element: the header both FMI versions share."""
+    attrs = {"fmiVersion": f"{fmi_version}.0", "modelName": model_identifier(robot, fmi_version), **token_attr,
+             "description": f"Multi-priority object impedance controller for {robot.name} "
+                            f"({robot.nq} joints, {robot.n_contacts} {robot.contact_kind} contacts)",
+             "generationTool": "fmu_controller",
+             "variableNamingConvention": "structured"}
+    if fmi_version == 2:
+        attrs["numberOfEventIndicators"] = "0"
+    return ET.Element("fmiModelDescription", attrs)
+
+
+def _variable_attrs(var: Var, name: str, vr: int) -> dict[str, str]:
+    """Name, value reference, description, causality, variability and initial of a variable."""
+    attrs = {"name": name, "valueReference": str(vr)}
+    if var.description:
+        attrs["description"] = var.description
+    attrs["causality"] = var.causality
+    attrs["variability"] = var.variability
+    init = _initial(var)
+    if init:
+        attrs["initial"] = init
+    return attrs
+
+
 def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
     ident = model_identifier(robot, 2)
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0",
-        "modelName": ident,
-        "guid": guid,
-        "description": f"Multi-priority object impedance controller for {robot.name} "
-                       f"({robot.nq} joints, {robot.n_contacts} {robot.contact_kind} contacts)",
-        "generationTool": "fmu_controller",
-        "variableNamingConvention": "structured",
-        "numberOfEventIndicators": "0",
-    })
+    root = _root(robot, 2, {"guid": guid})
     cs = ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": ident,
         "canHandleVariableCommunicationStepSize": "true",
@@ -202,15 +218,7 @@ def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
         starts = start_values(var, robot)
         for k, name in enumerate(names):
             index += 1
-            attrs = {"name": name, "valueReference": str(vrs[var.name] + k)}
-            if var.description:
-                attrs["description"] = var.description
-            attrs["causality"] = var.causality
-            attrs["variability"] = var.variability
-            init = _initial(var)
-            if init:
-                attrs["initial"] = init
-            sv = ET.SubElement(mv, "ScalarVariable", attrs)
+            sv = ET.SubElement(mv, "ScalarVariable", _variable_attrs(var, name, vrs[var.name] + k))
             tattrs: dict[str, str] = {}
             if var.causality != "output":
                 tattrs["start"] = _fmt(var, starts[k])
@@ -236,15 +244,7 @@ def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
 
 def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
     ident = model_identifier(robot, 3)
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "3.0",
-        "modelName": ident,
-        "instantiationToken": token,
-        "description": f"Multi-priority object impedance controller for {robot.name} "
-                       f"({robot.nq} joints, {robot.n_contacts} {robot.contact_kind} contacts)",
-        "generationTool": "fmu_controller",
-        "variableNamingConvention": "structured",
-    })
+    root = _root(robot, 3, {"instantiationToken": token})
     ET.SubElement(root, "CoSimulation", {
         "modelIdentifier": ident,
         "canGetAndSetFMUState": "true",
@@ -268,14 +268,7 @@ def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
     outputs: list[int] = []
     for var in VARIABLES:
         _check_unit(var)
-        attrs = {"name": var.name, "valueReference": str(vrs[var.name])}
-        if var.description:
-            attrs["description"] = var.description
-        attrs["causality"] = var.causality
-        attrs["variability"] = var.variability
-        init = _initial(var)
-        if init:
-            attrs["initial"] = init
+        attrs = _variable_attrs(var, var.name, vrs[var.name])
         if var.unit and var.type == "Real":
             attrs["unit"] = var.unit
         if var.type != "Boolean":
