@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a plain
 
 def exchange_bench(n: int = 20000) -> None:
     from fmu_controller import fmu_path
-    from fmu_controller.robot import load_robot
+    from robot_model.urdf import load_robot
 
     from cosim.connections import ConnectionTable
     from cosim.fmu_io import ControllerFMU

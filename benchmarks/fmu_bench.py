@@ -34,7 +34,7 @@ from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from fmu_controller.build import fmi_include_dir  # noqa: E402
 from fmu_controller.package import build_fmu, platform_folder  # noqa: E402
-from fmu_controller.robot import documented_q0, load_robot  # noqa: E402
+from robot_model.urdf import documented_q0, load_robot  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 

@@ -162,7 +162,7 @@ GROUPS = {
 
 def _group_overrides(sc: Any, plant: Any, params: tuple[str, tuple[str, ...]], rel: float) -> dict[str, Any]:
     from fmu_controller.variables import VARIABLES, start_values
-    from fmu_controller.robot import load_robot
+    from robot_model.urdf import load_robot
 
     section, names = params
     ov: dict[str, Any] = {}

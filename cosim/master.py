@@ -122,7 +122,7 @@ class CoSimulation:
 
     def __init__(self, scenario: Scenario, fmu: str | Path | None = None, plant_factory: Any = None,
                  progress: bool = False, fmu_factory: Any = None) -> None:
-        from fmu_controller.robot import load_robot
+        from robot_model.urdf import load_robot
 
         self.scenario = scenario
         self.robot = load_robot(scenario.robot)

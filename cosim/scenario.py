@@ -298,7 +298,7 @@ def _validate_signals(tab: Any, section: str, signals: dict, sizes: dict, where:
 
 def validate(raw: dict[str, Any], source: str) -> Scenario:
     """Validate a raw scenario dictionary (from TOML) into a :class:`Scenario`."""
-    from fmu_controller.robot import load_robot
+    from robot_model.urdf import load_robot
 
     where = source
     for key in raw:

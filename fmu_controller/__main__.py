@@ -33,7 +33,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     robots = args.robot or available_robots()
     if not robots:
-        print("error: no shipped robot URDF found in fmu_controller/robots/", file=sys.stderr)
+        print("error: no shipped robot URDF found in robot_model/robots/", file=sys.stderr)
         return 2
     for robot in robots:
         for version in args.fmi:

@@ -1,6 +1,6 @@
 """C code generation from the single sources of truth.
 
-* :func:`write_robot_data` turns a :class:`~fmu_controller.robot.RobotModel` (read from the
+* :func:`write_robot_data` turns a :class:`~robot_model.urdf.RobotModel` (read from the
   URDF) into ``robot_data.h`` / ``robot_data.c``: dimensions and constant tables of the
   kinematic tree that the C rigid-body model (``c/rbd.c``) evaluates.
 * :func:`write_model_vars` turns :data:`~fmu_controller.variables.VARIABLES` into
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .robot import RobotModel
+from robot_model.urdf import RobotModel
 from .variables import VARIABLES, Var, resolve_shape, start_values
 
 __all__ = ["write_robot_data", "write_model_vars", "value_references", "C_TYPES"]

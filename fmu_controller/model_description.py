@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from .codegen import value_references
-from .robot import RobotModel, load_robot
+from robot_model.urdf import RobotModel, load_robot
 from .variables import VARIABLES, Var, resolve_shape, start_values
 
 __all__ = [
@@ -297,7 +297,7 @@ def model_description(robot: RobotModel | str | Path, fmi_version: int) -> tuple
     Parameters
     ----------
     robot
-        A :class:`~fmu_controller.robot.RobotModel`, a shipped robot name or a URDF path.
+        A :class:`~robot_model.urdf.RobotModel`, a shipped robot name or a URDF path.
     fmi_version
         2 or 3.
 

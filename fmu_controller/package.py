@@ -29,7 +29,7 @@ from typing import Iterable, Sequence
 
 from .build import BuildError, compile_sources, generate_sources
 from .model_description import build_description, model_description, model_identifier, source_files
-from .robot import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
+from robot_model.urdf import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
 __all__ = ["FMUS_DIR", "CACHE_ENV", "platform_folder", "build_fmu", "build_fmus", "fmu_path", "available_robots"]
 
@@ -104,7 +104,7 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
     Parameters
     ----------
     robot
-        Shipped robot name, URDF path or :class:`~fmu_controller.robot.RobotModel`.
+        Shipped robot name, URDF path or :class:`~robot_model.urdf.RobotModel`.
     fmi_version
         2 or 3.
     out_dir

@@ -20,7 +20,7 @@ from typing import Callable, Sequence, Union
 
 import numpy as np
 
-from .robot import RobotModel
+from robot_model.urdf import RobotModel
 
 __all__ = ["Var", "VARIABLES", "TASKS", "MJ_MODES", "E_METHODS", "resolve_shape", "start_values"]
 

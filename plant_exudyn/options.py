@@ -11,7 +11,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from fmu_controller.robot import RobotModel, documented_q0
+from robot_model.urdf import RobotModel, documented_q0
 
 from .disturbance import make_disturbance
 from .flexible import BeamParameters

@@ -3,7 +3,7 @@
 Model
 -----
 * Arms/fingers: one ``ObjectKinematicTree`` on a ``NodeGenericODE2`` with the robot's ``nq``
-  minimal coordinates, built from :func:`fmu_controller.robot.load_robot`.  Inputs are the joint
+  minimal coordinates, built from :func:`robot_model.urdf.load_robot`.  Inputs are the joint
   torques (``jointForceVector``, held over a macro step); viscous joint friction and an optional PD
   hold about ``q0`` use the tree's built-in ``jointDControlVector`` / ``jointPControlVector``.
 * Object: a rigid body (rotation-vector Lie-group node, frame = object frame, COM at its origin)
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from fmu_controller.robot import RobotModel, load_robot
+from robot_model.urdf import RobotModel, load_robot
 
 from .errors import PlantError
 from .flexible import add_beam
@@ -552,7 +552,7 @@ def build_plant(robot: str | Path | RobotModel, grasp: str | None = None, **opti
     ----------
     robot : str, Path or RobotModel
         ``"two_arm_humanoid"``, ``"three_finger_hand"``, a URDF path (loaded with
-        :func:`fmu_controller.robot.load_robot`) or an already loaded RobotModel.
+        :func:`robot_model.urdf.load_robot`) or an already loaded RobotModel.
     grasp : {"two_hand", "three_finger"}, optional
         default: the robot's own grasp type (rigid contacts -> two_hand, point contacts ->
         three_finger).

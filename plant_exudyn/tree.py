@@ -8,7 +8,7 @@ the link (COM, inertia, child joints, contact frames) is re-expressed in the rot
 ``E = J A``.  Because ``J Rot(a, q) = J A Rz(q) A^T``, the Exudyn link frame at angle ``q`` is the
 URDF body frame times ``A``.
 
-The numpy forward kinematics here works on the :class:`fmu_controller.robot.RobotModel` directly
+The numpy forward kinematics here works on the :class:`robot_model.urdf.RobotModel` directly
 and is used to place the object and the contacts at the initial grasp; the tests compare it with
 Exudyn's own kinematics.
 """
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fmu_controller.robot import RobotModel
+from robot_model.urdf import RobotModel
 
 __all__ = ["TreeData", "tree_data", "axis_rotation", "forward_kinematics", "contact_frames"]
 

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from fmu_controller.robot import load_robot
+from robot_model.urdf import load_robot
 from fmu_helpers import ROBOTS, Driver, inputs_at, start_pose, unzipped
 
 ROBOT = ROBOTS[0]

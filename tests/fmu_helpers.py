@@ -26,7 +26,7 @@ from fmpy.fmi3 import FMU3Slave
 
 from fmu_controller.build import OVERLAY_ENV, _c_files
 from fmu_controller.package import available_robots, build_fmu
-from fmu_controller.robot import documented_q0, load_robot
+from robot_model.urdf import documented_q0, load_robot
 
 _TMP = Path(tempfile.mkdtemp(prefix="fmus_"))
 

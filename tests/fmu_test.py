@@ -24,7 +24,7 @@ from fmu_controller.build import CFLAGS, fmi_include_dir
 from fmu_controller.codegen import value_references
 from fmu_controller.model_description import model_description, model_identifier
 from fmu_controller.package import build_fmu, fmu_path, platform_folder
-from fmu_controller.robot import load_robot
+from robot_model.urdf import load_robot
 from fmu_controller.variables import VARIABLES, resolve_shape
 from fmu_helpers import ROBOTS, Driver, built_fmu, inputs_at, start_pose
 

@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from clib import core_library, ptr
-from fmu_controller.robot import robot_urdf_path
+from robot_model.urdf import robot_urdf_path
 
 INT_P = ctypes.POINTER(ctypes.c_int)
 

@@ -14,7 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from clib import core_library
-from fmu_controller.robot import documented_q0, load_robot, robot_urdf_path
+from robot_model.urdf import documented_q0, load_robot, robot_urdf_path
 from fmu_controller.variables import VARIABLES
 
 MODEL_OK, MODEL_ERROR = 0, 3

@@ -63,7 +63,7 @@ def test_torque_disturbance_rotates_the_object():
     f = m["f"].reshape(2, 6)
     c = m["object_position"]
     # the contact wrenches balance the torque about the COM
-    from fmu_controller.robot import load_robot
+    from robot_model.urdf import load_robot
     from plant_exudyn.tree import contact_frames
 
     frames = contact_frames(load_robot("two_arm_humanoid"), m["q"])

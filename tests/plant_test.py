@@ -10,7 +10,7 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-from fmu_controller.robot import load_robot  # noqa: E402
+from robot_model.urdf import load_robot  # noqa: E402
 from plant_exudyn import PlantError, build_plant  # noqa: E402
 from plant_exudyn.tree import contact_frames  # noqa: E402
 

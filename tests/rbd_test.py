@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from clib import core_library, ptr
-from fmu_controller.robot import load_robot
+from robot_model.urdf import load_robot
 
 pin = pytest.importorskip("pinocchio")
 

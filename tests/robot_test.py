@@ -1,4 +1,4 @@
-"""Tests of the URDF loader (``fmu_controller/robot.py``).
+"""Tests of the URDF loader (``robot_model/urdf.py``).
 
 Oracles: the numbers of the paper's Table I (DESIGN.md sec. 2), the three-finger hand's
 documented design, Pinocchio's own URDF parser (body inertias after merging fixed links),
@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmu_controller.robot import SHIPPED_ROBOTS, load_robot, robot_urdf_path, rpy_to_matrix
+from robot_model.urdf import SHIPPED_ROBOTS, load_robot, robot_urdf_path, rpy_to_matrix
 
 pin = pytest.importorskip("pinocchio")
 
@@ -258,7 +258,7 @@ def test_link_with_two_parent_joints(tmp_path):
 
 # ---------------------------------------------------------------- documented start pose
 def test_documented_q0_of_the_two_arm_robot_is_the_paper_pose():
-    from fmu_controller.robot import documented_q0
+    from robot_model.urdf import documented_q0
     q = documented_q0(load_robot("two_arm_humanoid"))
     expected = np.zeros(14)
     expected[[3, 10]] = np.pi / 2  # q4 = q11 = 90 deg (DESIGN.md sec. 4)
@@ -272,6 +272,6 @@ def test_documented_q0_of_the_two_arm_robot_is_the_paper_pose():
     ("<!-- q1 = 3, not a start pose -->", [0.0]),
 ])
 def test_documented_q0_parses_the_urdf_comment(tmp_path, comment, expected):
-    from fmu_controller.robot import documented_q0
+    from robot_model.urdf import documented_q0
     p = _write(tmp_path, _chain().replace('<robot name="r">', '<robot name="r">' + comment), "r.urdf")
     np.testing.assert_allclose(documented_q0(load_robot(p)), expected, rtol=0, atol=1e-15)

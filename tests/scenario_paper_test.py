@@ -27,7 +27,7 @@ def predicted_joint_error_deg(res, t, kj=600.0, bj=20.0, mj_identity=False):
     Returns the prediction and the relative residual of that solve.
     """
     import pinocchio as pin
-    from fmu_controller.robot import load_robot
+    from robot_model.urdf import load_robot
 
     rob = load_robot("two_arm_humanoid")
     model = pin.buildModelFromUrdf(str(rob.urdf_path))

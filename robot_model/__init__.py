@@ -1,0 +1,30 @@
+"""The robot model shared by the controller FMU, the Exudyn plant and the master.
+
+* :mod:`robot_model.urdf`: the one URDF loader (:class:`~robot_model.urdf.RobotModel`,
+  :func:`~robot_model.urdf.load_robot`, the shipped robots, the documented start pose).
+* ``robot_model/robots/*.urdf``: the shipped robot descriptions, the single source of truth.
+
+This package depends on numpy only; ``fmu_controller``, ``plant_exudyn`` and ``cosim`` import
+from it and never from each other for anything about the robot.
+"""
+from __future__ import annotations
+
+from .urdf import (
+    SHIPPED_ROBOTS,
+    Contact,
+    Joint,
+    RobotModel,
+    documented_q0,
+    load_robot,
+    robot_urdf_path,
+)
+
+__all__ = [
+    "SHIPPED_ROBOTS",
+    "Contact",
+    "Joint",
+    "RobotModel",
+    "documented_q0",
+    "load_robot",
+    "robot_urdf_path",
+]
