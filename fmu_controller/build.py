@@ -19,8 +19,9 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
-from .codegen import write_model_vars, write_robot_data
 from robot_model.urdf import RobotModel, load_robot
+
+from .codegen import write_model_vars, write_robot_data
 
 __all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_model.urdf import RobotModel
+
 from .variables import VARIABLES, Var, resolve_shape, start_values
 
 __all__ = ["write_robot_data", "write_model_vars", "value_references", "C_TYPES"]

@@ -29,8 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .codegen import value_references
 from robot_model.urdf import RobotModel, load_robot
+
+from .codegen import value_references
 from .variables import VARIABLES, Var, resolve_shape, start_values
 
 __all__ = [
