@@ -28,11 +28,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from robot_model.so3 import euler_xyz, rotation_angle
+
 from .connections import FMU_MONITOR, FMU_TO_PLANT, MASTER_TO_FMU, ConnectionTable
 from .fmu_io import ControllerFMU, FMUError
 from .profiles import SignalProfile
 from .results import Channel, Recorder, Result, element_labels
-from .rotations import euler_xyz, rotation_angle
 from .scenario import DISTURBANCE_SIGNALS, REFERENCE_SIGNALS, Scenario, ScenarioError, load_scenario
 
 __all__ = ["CoSimulation", "run_scenario", "default_fmu_path", "initialize_controller", "SIM_SHORTCUTS"]

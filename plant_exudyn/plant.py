@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from robot_model.so3 import rotation_vector, triangle_frame
 from robot_model.urdf import RobotModel, load_robot
 
 from .errors import PlantError
@@ -37,31 +38,6 @@ from .tree import contact_frames, tree_data
 __all__ = ["Plant", "build_plant", "GRASPS"]
 
 GRASPS = ("two_hand", "three_finger")
-
-
-def _rotvec(R: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle) of a rotation matrix."""
-    c = max(-1.0, min(1.0, 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)))
-    ang = math.acos(c)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if ang < 1e-6:
-        return 0.5 * w
-    if ang > math.pi - 1e-6:
-        # near pi: axis from the symmetric part
-        B = 0.5 * (R + np.eye(3))
-        k = int(np.argmax(np.diag(B)))
-        axis = B[:, k] / math.sqrt(max(B[k, k], 1e-300))
-        return axis * ang
-    return w * (ang / (2.0 * math.sin(ang)))
-
-
-def _triangle_frame(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray:
-    x = p2 - p1
-    x /= np.linalg.norm(x)
-    z = np.cross(p2 - p1, p3 - p1)
-    z /= np.linalg.norm(z)
-    y = np.cross(z, x)
-    return np.column_stack([x, y, z])
 
 
 class Plant:
@@ -140,7 +116,7 @@ class Plant:
         else:
             if len(ps) < 3:
                 raise ValueError("grasp 'three_finger' needs at least three point contacts in the URDF")
-            Ro = _triangle_frame(ps[0], ps[1], ps[2])
+            Ro = triangle_frame(ps[0], ps[1], ps[2])
         self.object_R0, self.object_p0 = Ro, c
         k, d, kr, dr = o.contact_stiffness, o.contact_damping, o.contact_rot_stiffness, o.contact_rot_damping
 
@@ -380,7 +356,7 @@ class Plant:
             if r == 6:
                 A0 = mbs.GetMarkerOutput(m0, OV.RotationMatrix).reshape(3, 3)
                 A1 = mbs.GetMarkerOutput(m1, OV.RotationMatrix).reshape(3, 3)
-                dx[a + 3:a + 6] = A0 @ _rotvec(A0.T @ A1)
+                dx[a + 3:a + 6] = A0 @ rotation_vector(A0.T @ A1)
                 dv[a + 3:a + 6] = mbs.GetMarkerOutput(m1, OV.AngularVelocity) - mbs.GetMarkerOutput(m0, OV.AngularVelocity)
                 # connector outputs: spring-damper force/torque in marker-0 frame, acting on marker 0
                 f[a:a + 3] = -A0 @ mbs.GetObjectOutput(cs, OV.ForceLocal)

@@ -18,18 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robot_model.so3 import axis_rotation
 from robot_model.urdf import RobotModel
 
-__all__ = ["TreeData", "tree_data", "axis_rotation", "forward_kinematics", "contact_frames"]
+__all__ = ["TreeData", "tree_data", "forward_kinematics", "contact_frames"]
 
 _AXES = {0: "X", 1: "Y", 2: "Z"}
-
-
-def axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation matrix about the unit vector ``axis`` by ``angle`` (Rodrigues)."""
-    a = np.asarray(axis, dtype=float)
-    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
 
 
 def _align_z(a: np.ndarray) -> np.ndarray:
