@@ -14,6 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from clib import core_library
+from robot_model.so3 import skew
 from robot_model.urdf import documented_q0, load_robot, robot_urdf_path
 from fmu_controller.variables import VARIABLES
 
@@ -124,10 +125,6 @@ class Plant:
 
 
 # ---- numpy oracles of the object-space quantities ----------------------------------------------
-
-def skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
 
 def grasp(r, rows):
     blocks = []

@@ -27,6 +27,7 @@ def predicted_joint_error_deg(res, t, kj=600.0, bj=20.0, mj_identity=False):
     Returns the prediction and the relative residual of that solve.
     """
     import pinocchio as pin
+    from robot_model.so3 import skew
     from robot_model.urdf import load_robot
 
     rob = load_robot("two_arm_humanoid")
@@ -41,9 +42,6 @@ def predicted_joint_error_deg(res, t, kj=600.0, bj=20.0, mj_identity=False):
     J = np.vstack([pin.getFrameJacobian(model, data, i, pin.LOCAL_WORLD_ALIGNED) for i in frames])
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
-
-    def skew(r):
-        return np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
 
     A = np.vstack(sum(([-skew(data.oMf[i].translation - O), np.eye(3)] for i in frames), []))
     C = (np.eye(12) - A @ np.linalg.pinv(A)) @ J
