@@ -22,6 +22,8 @@ from typing import Sequence
 from robot_model.urdf import RobotModel, load_robot
 
 from .codegen import write_model_vars, write_robot_data
+from .model_description import fmu_info_header, model_description
+from .sources import CORE_SOURCES, GENERATED_SOURCES, fmi_wrapper_sources
 
 __all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
@@ -29,18 +31,8 @@ __all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "generate_sources",
 C_DIR = Path(__file__).resolve().parent / "c"
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                            "-fvisibility=hidden")
-#: Hand-written sources of the controller core (no FMI dependency).
-CORE_SOURCES: tuple[str, ...] = ("linalg.c", "rbd.c", "law.c", "model.c")
 #: Environment variable naming a development overlay directory of C files (see module doc).
 OVERLAY_ENV = "FMU_CONTROLLER_C_OVERLAY"
-
-
-def fmi_wrapper_sources(fmi_version: int) -> list[str]:
-    """Hand-written sources of the FMI ``fmi_version`` wrapper: the version-independent core
-    ``fmu_common.c`` and the thin API layer ``fmi2.c`` / ``fmi3.c``."""
-    if fmi_version not in (2, 3):
-        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
-    return ["fmu_common.c", f"fmi{fmi_version}.c"]
 
 
 class BuildError(RuntimeError):
@@ -88,8 +80,6 @@ def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | 
     files += write_robot_data(model, src_dir)
     files += write_model_vars(model, src_dir)
     if fmi_version is not None:
-        from .model_description import fmu_info_header, model_description  # noqa: PLC0415
-
         _, token = model_description(model, fmi_version)
         info = src_dir / "fmu_info.h"
         info.write_text(fmu_info_header(model, fmi_version, token))
@@ -143,7 +133,7 @@ def compile_library(robot: RobotModel | str, out_path: Path, fmi_version: int | 
     src_dir = out_path.parent / (out_path.stem + "_src")
     generate_sources(robot, src_dir, fmi_version)
     names = list(sources) if sources is not None else list(CORE_SOURCES)
-    names += ["robot_data.c", "model_vars.c"]
+    names += GENERATED_SOURCES
     if fmi_version is not None:
         names += fmi_wrapper_sources(fmi_version)
     return compile_sources(src_dir, names, out_path, fmi_version, extra_flags)

@@ -32,6 +32,7 @@ import numpy as np
 from robot_model.urdf import RobotModel, load_robot
 
 from .codegen import value_references
+from .sources import source_files
 from .variables import VARIABLES, Var, resolve_shape, start_values
 
 __all__ = [
@@ -39,7 +40,6 @@ __all__ = [
     "UNITS",
     "DEFAULT_STEP_SIZE",
     "model_identifier",
-    "source_files",
     "scalar_names",
     "model_description",
     "build_description",
@@ -91,13 +91,6 @@ def model_identifier(robot: RobotModel | str | Path, fmi_version: int) -> str:
     if not name or name[0].isdigit():
         name = "r" + name
     return f"{name}_fmi{fmi_version}"
-
-
-def source_files(fmi_version: int) -> list[str]:
-    """C files in the FMU's ``sources/`` that are compiled to rebuild the binary."""
-    from .build import CORE_SOURCES, fmi_wrapper_sources  # noqa: PLC0415  (build imports this module lazily)
-
-    return [*CORE_SOURCES, "robot_data.c", "model_vars.c", *fmi_wrapper_sources(fmi_version)]
 
 
 def _size(var: Var, robot: RobotModel) -> int:

@@ -30,7 +30,8 @@ from typing import Iterable, Sequence
 from robot_model.urdf import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
 from .build import BuildError, compile_sources, generate_sources
-from .model_description import build_description, model_description, model_identifier, source_files
+from .model_description import build_description, model_description, model_identifier
+from .sources import source_files
 
 __all__ = ["FMUS_DIR", "CACHE_ENV", "platform_folder", "build_fmu", "build_fmus", "fmu_path", "available_robots"]
 

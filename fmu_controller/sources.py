@@ -1,0 +1,50 @@
+"""Which C files make up the controller: the one list the build and the FMU description share.
+
+:mod:`fmu_controller.build` compiles these files and :mod:`fmu_controller.model_description`
+lists them in the FMU's ``SourceFiles`` / ``buildDescription.xml``; both import this module,
+which imports neither, so the dependency runs one way (``build`` -> ``model_description`` ->
+``sources``).
+"""
+from __future__ import annotations
+
+__all__ = ["CORE_SOURCES", "GENERATED_SOURCES", "fmi_wrapper_sources", "source_files"]
+
+#: Hand-written sources of the controller core (no FMI dependency).
+CORE_SOURCES: tuple[str, ...] = ("linalg.c", "rbd.c", "law.c", "model.c")
+#: Sources generated for each robot (:mod:`fmu_controller.codegen`).
+GENERATED_SOURCES: tuple[str, ...] = ("robot_data.c", "model_vars.c")
+
+
+def fmi_wrapper_sources(fmi_version: int) -> list[str]:
+    """Hand-written sources of the FMI ``fmi_version`` wrapper.
+
+    Parameters
+    ----------
+    fmi_version : int
+        2 or 3.
+
+    Returns
+    -------
+    list of str
+        The version-independent core ``fmu_common.c`` and the thin API layer
+        ``fmi2.c`` / ``fmi3.c``.
+    """
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    return ["fmu_common.c", f"fmi{fmi_version}.c"]
+
+
+def source_files(fmi_version: int) -> list[str]:
+    """C files in the FMU's ``sources/`` that are compiled to rebuild the binary.
+
+    Parameters
+    ----------
+    fmi_version : int
+        2 or 3.
+
+    Returns
+    -------
+    list of str
+        Core, generated and FMI wrapper sources, in compile order.
+    """
+    return [*CORE_SOURCES, *GENERATED_SOURCES, *fmi_wrapper_sources(fmi_version)]
