@@ -30,7 +30,6 @@ __all__ = [
     "MASTER_TO_PLANT",
     "FMU_MONITOR",
     "ConnectionTable",
-    "robot_sizes",
 ]
 
 
@@ -74,12 +73,6 @@ FMU_MONITOR: tuple[Connection, ...] = (
 )
 
 
-def robot_sizes(robot: Any) -> dict[str, int]:
-    """Symbolic sizes (``nq``, ``nx``, ``npairs``, ``nc6``) of a :class:`RobotModel`."""
-    nc = robot.n_contacts
-    return {"nq": robot.nq, "nx": robot.nx, "npairs": nc * (nc - 1) // 2, "nc6": 6 * nc}
-
-
 def _units(c: Connection, n: int, robot: Any) -> tuple[str, ...]:
     if c.unit == "wrench":  # (f1, t1, f2, t2) for hands, (f1, f2, f3) for fingers
         per = ("N", "N", "N", "N.m", "N.m", "N.m") if robot.contact_rows == 6 else ("N", "N", "N")
@@ -104,7 +97,7 @@ class ConnectionTable:
 
     def __init__(self, robot: Any) -> None:
         self.robot = robot
-        self.sizes = robot_sizes(robot)
+        self.sizes = robot.sizes
         self.inputs: list[tuple[Connection, slice]] = []
         self.outputs: list[tuple[Connection, slice]] = []
         off = 0

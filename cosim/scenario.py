@@ -27,6 +27,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from robot_model.urdf import GRASPS
+
 from .profiles import Profile, ProfileError, parse_profile
 
 __all__ = [
@@ -43,7 +45,6 @@ __all__ = [
 ]
 
 ORDERS = ("gauss-seidel", "jacobi")
-GRASPS = ("two_hand", "three_finger")
 
 #: Defaults of ``[simulation]``.
 SIMULATION_DEFAULTS: dict[str, Any] = {
@@ -196,11 +197,6 @@ def _validate_simulation(tab: Any, where: str) -> dict[str, Any]:
     return sim
 
 
-def _robot_sizes(robot: Any) -> dict[str, int]:
-    nc = robot.n_contacts
-    return {"nq": robot.nq, "nx": robot.nx, "npairs": nc * (nc - 1) // 2, "nc6": 6 * nc}
-
-
 def _param_value(var: Any, value: Any, robot: Any, key: str, where: str) -> list:
     """Convert a scenario value for FMU parameter ``var`` to a flat list of the FMU type."""
     from fmu_controller.variables import E_METHODS, MJ_MODES, TASKS, resolve_shape, start_values
@@ -323,7 +319,7 @@ def validate(raw: dict[str, Any], source: str) -> Scenario:
     if not isinstance(plant, dict):
         raise ScenarioError(f"{where}: 'plant' must be a table of plant options")
     controller = _validate_controller(raw.get("controller", {}), robot, where)
-    sizes = _robot_sizes(robot)
+    sizes = robot.sizes
     refs = _validate_signals(raw.get("references", {}), "references", REFERENCE_SIGNALS, sizes, where)
     dist = _validate_signals(raw.get("disturbances", {}), "disturbances", DISTURBANCE_SIGNALS, sizes, where)
     return Scenario(name, desc, source, robot_name, grasp, sim, dict(plant), controller, refs, dist, raw)

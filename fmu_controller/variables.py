@@ -6,7 +6,7 @@ the FMI 2.0 and FMI 3.0 ``modelDescription.xml`` files and the C header ``model_
 generic FMI wrappers use).  Names are a contract with other tools: FMI 2 uses structured
 scalar names (``q[1]``, ``Mo[1,1]``), FMI 3 uses arrays of the same base names.
 
-Sizes are symbolic and resolved per robot:
+Sizes are symbolic and resolved per robot (:attr:`robot_model.urdf.RobotModel.sizes`):
 
 ``nq``      number of joints
 ``nx``      rows of x and of f: 6 per hand (rigid contact) or 3 per finger (point contact)
@@ -133,8 +133,7 @@ VARIABLES: tuple[Var, ...] = (
 
 def resolve_shape(var: Var, robot: RobotModel) -> tuple[int, ...]:
     """Concrete dimensions of ``var`` for ``robot``."""
-    nc = robot.n_contacts
-    sizes = {"nq": robot.nq, "nx": robot.nx, "npairs": nc * (nc - 1) // 2, "nc6": 6 * nc}
+    sizes = robot.sizes
     return tuple(sizes[d] if isinstance(d, str) else int(d) for d in var.shape)
 
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from robot_model.so3 import rotation_vector, triangle_frame
-from robot_model.urdf import RobotModel, load_robot
+from robot_model.urdf import GRASPS, RobotModel, load_robot
 
 from .errors import PlantError
 from .flexible import add_beam
@@ -36,8 +36,6 @@ from .stability import AUTO_HLAMBDA, BASE_STEP, RK4_LIMIT, max_eigenvalue
 from .tree import contact_frames, tree_data
 
 __all__ = ["Plant", "build_plant", "GRASPS"]
-
-GRASPS = ("two_hand", "three_finger")
 
 
 class Plant:

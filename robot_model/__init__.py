@@ -12,6 +12,7 @@ from it and never from each other for anything about the robot.
 from __future__ import annotations
 
 from .urdf import (
+    GRASPS,
     SHIPPED_ROBOTS,
     Contact,
     Joint,
@@ -22,6 +23,7 @@ from .urdf import (
 )
 
 __all__ = [
+    "GRASPS",
     "SHIPPED_ROBOTS",
     "Contact",
     "Joint",

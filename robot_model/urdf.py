@@ -35,6 +35,7 @@ import numpy as np
 __all__ = [
     "ROBOTS_DIR",
     "SHIPPED_ROBOTS",
+    "GRASPS",
     "Joint",
     "Contact",
     "RobotModel",
@@ -47,6 +48,9 @@ __all__ = [
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 #: Robots shipped with the package, by name (``robots/<name>.urdf``).
 SHIPPED_ROBOTS: tuple[str, ...] = ("two_arm_humanoid", "three_finger_hand")
+#: Grasp types: two hands holding the object rigidly (rigid contacts), three fingertips
+#: pushing on it (point contacts).  :attr:`RobotModel.grasp` is a robot's default.
+GRASPS: tuple[str, ...] = ("two_hand", "three_finger")
 
 RIGID_PREFIX = "rigid_contact_"
 POINT_PREFIX = "point_contact_"
@@ -129,13 +133,31 @@ class RobotModel:
         return self.n_contacts * self.contact_rows
 
     @property
+    def n_pairs(self) -> int:
+        """Contact pairs of the internal-force servo, ``nc (nc - 1) / 2``."""
+        nc = self.n_contacts
+        return nc * (nc - 1) // 2
+
+    @property
+    def sizes(self) -> dict[str, int]:
+        """The symbolic sizes of the FMU variables and signals, resolved for this robot.
+
+        ``nq`` joints; ``nx`` rows of x and f (6 per hand, 3 per finger); ``npairs`` contact
+        pairs (:attr:`n_pairs`); ``nc6`` six per contact (grasp offsets: position and
+        rotation vector per contact).  The one place these are computed; the variable table
+        (``fmu_controller.variables``), the connection table and the scenarios use it.
+        """
+        return {"nq": self.nq, "nx": self.nx, "npairs": self.n_pairs, "nc6": 6 * self.n_contacts}
+
+    @property
     def joint_names(self) -> list[str]:
+        """Names of the movable joints, in the order of ``q``."""
         return [j.name for j in self.joints]
 
     @property
     def grasp(self) -> str:
         """Default grasp type of the robot: ``two_hand`` or ``three_finger``."""
-        return "two_hand" if self.contact_kind == "rigid" else "three_finger"
+        return GRASPS[0] if self.contact_kind == "rigid" else GRASPS[1]
 
 
 def robot_urdf_path(robot: str | Path) -> Path:

@@ -9,11 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin  # a test dependency: missing is an error, not a skip
 import pytest
 
 from robot_model.urdf import SHIPPED_ROBOTS, load_robot, robot_urdf_path, rpy_to_matrix
-
-pin = pytest.importorskip("pinocchio")
 
 
 # ---- shipped robots -----------------------------------------------------------------------
@@ -29,6 +28,18 @@ def test_dimensions(name, nq, nc, kind, rows):
     assert r.grasp == ("two_hand" if kind == "rigid" else "three_finger")
     assert all(j.parent < i for i, j in enumerate(r.joints)), "parents must precede children"
     np.testing.assert_array_equal(r.gravity, [0.0, 0.0, -9.81])
+
+
+@pytest.mark.parametrize(
+    "name,sizes",
+    [("two_arm_humanoid", {"nq": 14, "nx": 12, "npairs": 1, "nc6": 12}),
+     ("three_finger_hand", {"nq": 12, "nx": 9, "npairs": 3, "nc6": 18})],
+)
+def test_symbolic_sizes(name, sizes):
+    """The sizes the FMU variables and the connection table are declared in (DESIGN.md sec. 2)."""
+    r = load_robot(name)
+    assert r.sizes == sizes
+    assert r.n_pairs == sizes["npairs"]
 
 
 def test_shipped_names_resolve():
