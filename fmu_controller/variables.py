@@ -15,7 +15,7 @@ Sizes are symbolic and resolved per robot (:attr:`robot_model.urdf.RobotModel.si
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Sequence, Union
 
 import numpy as np

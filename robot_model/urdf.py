@@ -97,6 +97,7 @@ class Contact:
 
     @property
     def rows(self) -> int:
+        """Rows of x of this contact: 6 (force and torque) if rigid, 3 (force) if a point."""
         return 6 if self.kind == "rigid" else 3
 
 
@@ -112,14 +113,17 @@ class RobotModel:
 
     @property
     def nq(self) -> int:
+        """Number of movable joints (length of q)."""
         return len(self.joints)
 
     @property
     def n_contacts(self) -> int:
+        """Number of contact frames."""
         return len(self.contacts)
 
     @property
     def contact_kind(self) -> str:
+        """``rigid`` or ``point`` (one kind per robot); ``rigid`` without contacts."""
         return self.contacts[0].kind if self.contacts else "rigid"
 
     @property

@@ -7,7 +7,6 @@ The full-length runs with the issue's outcome bounds are marked ``slow``.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest

@@ -1,0 +1,109 @@
+"""Every public function and class of the four packages has a docstring (the style rule).
+
+Public: defined at module level in a module of ``robot_model``, ``fmu_controller``,
+``plant_exudyn`` or ``cosim`` (sub-packages included), name without a leading underscore
+(whether or not it is listed in ``__all__``), and the public methods and properties of such
+classes (dunder methods excepted).  Read with :mod:`ast`, so nothing is imported or run.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("robot_model", "fmu_controller", "plant_exudyn", "cosim")
+DEFS = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
+
+
+def _public(name: str) -> bool:
+    return not name.startswith("_")
+
+
+def undocumented(source: str, module: str) -> list[str]:
+    """Qualified names of the public functions, classes and methods without a docstring."""
+    missing = []
+    for node in ast.parse(source).body:
+        if not isinstance(node, DEFS) or not _public(node.name):
+            continue
+        if ast.get_docstring(node) is None:
+            missing.append(f"{module}.{node.name}")
+        if isinstance(node, ast.ClassDef):
+            for item in node.body:
+                if isinstance(item, DEFS) and _public(item.name) and ast.get_docstring(item) is None:
+                    missing.append(f"{module}.{node.name}.{item.name}")
+    return missing
+
+
+def modules() -> list[tuple[str, Path]]:
+    """(dotted name, path) of every module of :data:`PACKAGES`."""
+    out = []
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            if any(p.startswith("_") and p != "__init__" for p in parts):
+                continue  # private modules (and __main__) are not API
+            out.append((".".join(p for p in parts if p != "__init__"), path))
+    return out
+
+
+#: Public methods without a docstring on the day this test was written, in files other open
+#: changes of issue 12 are editing or moving.  A ratchet: a new gap fails, and so does an entry
+#: here that is no longer a gap (delete it).  Module-level functions and classes have no gaps.
+METHOD_GAPS: frozenset[str] = frozenset({
+    "plant_exudyn.flexible.BeamParameters.area", "plant_exudyn.flexible.BeamParameters.G",
+    "plant_exudyn.sensors.SensorModel.get_state", "plant_exudyn.sensors.SensorModel.set_state",
+    "cosim.connections.ConnectionTable.input_names", "cosim.connections.ConnectionTable.output_names",
+    "cosim.fmu_io.ControllerFMU.enter_initialization", "cosim.fmu_io.ControllerFMU.exit_initialization",
+    "cosim.fmu_io.ControllerFMU.size", "cosim.fmu_io.ControllerFMU.get_values",
+    "cosim.linear_scenario.FmuController.set_input", "cosim.linear_scenario.FmuController.get_input",
+    "cosim.linear_scenario.FmuController.get_output", "cosim.linear_scenario.FmuController.do_step",
+    "cosim.linear_scenario.FmuController.get_state", "cosim.linear_scenario.FmuController.set_state",
+    "cosim.linear_scenario.FmuController.free_states", "cosim.linear_scenario.OperatingPoint.inputs",
+    "cosim.linear_scenario.OperatingPoint.close",
+    "cosim.linear_toys.ToyGraspPlant.forces", "cosim.linear_toys.ToyGraspPlant.rhs",
+    "cosim.linear_toys.ToyGraspPlant.get_state", "cosim.linear_toys.ToyGraspPlant.set_state",
+    "cosim.linear_toys.ToyGraspPlant.measure", "cosim.linear_toys.ToyGraspPlant.step",
+    "cosim.linear_toys.ToyController.set_input", "cosim.linear_toys.ToyController.get_input",
+    "cosim.linear_toys.ToyController.get_output", "cosim.linear_toys.ToyController.do_step",
+    "cosim.linear_toys.ToyController.get_state", "cosim.linear_toys.ToyController.set_state",
+    "cosim.linearize.SampledController.set_input", "cosim.linearize.SampledController.get_input",
+    "cosim.linearize.SampledController.get_output", "cosim.linearize.SampledController.do_step",
+    "cosim.linearize.SampledController.get_state", "cosim.linearize.SampledController.set_state",
+    "cosim.results.Channel.size", "cosim.results.Recorder.time", "cosim.results.Recorder.header",
+    "cosim.results.Result.ok", "cosim.results.Result.time", "cosim.results.Result.arrays",
+    "cosim.scenario.Scenario.t_end", "cosim.scenario.Scenario.macro_step", "cosim.scenario.Scenario.fmi_version",
+    "cosim.stability.LoopModel.n", "cosim.stability.LoopModel.nz", "cosim.stability.LoopModel.m",
+})
+
+
+def _is_method(name: str, module: str) -> bool:
+    return name.count(".") > module.count(".") + 1
+
+
+@pytest.mark.parametrize("module,path", modules(), ids=[m for m, _ in modules()])
+def test_public_api_has_docstrings(module, path):
+    missing = undocumented(path.read_text(), module)
+    top = [m for m in missing if not _is_method(m, module)]
+    new = [m for m in missing if _is_method(m, module) and m not in METHOD_GAPS]
+    assert not top, "public functions/classes without a docstring (numpydoc): " + ", ".join(top)
+    assert not new, "public methods without a docstring (numpydoc): " + ", ".join(new)
+
+
+def test_known_method_gaps_are_still_gaps():
+    """Keeps METHOD_GAPS honest: a documented method (or a moved module) must leave the list."""
+    missing = {m for mod, path in modules() for m in undocumented(path.read_text(), mod)}
+    stale = sorted(METHOD_GAPS - missing)
+    assert not stale, "document-gap entries no longer missing, delete them from METHOD_GAPS: " + ", ".join(stale)
+
+
+def test_the_check_can_fail():
+    src = 'def f():\n    pass\n\n\nclass C:\n    """Doc."""\n\n    def m(self):\n        pass\n\n    def _p(self):\n        pass\n'
+    assert undocumented(src, "m") == ["m.f", "m.C.m"]
+    assert undocumented('def _hidden():\n    pass\n', "m") == []
+
+
+def test_every_package_is_read():
+    names = {m.split(".")[0] for m, _ in modules()}
+    assert names == set(PACKAGES)
