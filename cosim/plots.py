@@ -30,6 +30,24 @@ def _mark_failure(ax, result: Any) -> None:
         ax.axvline(result.time[-1], color="r", lw=1, ls="--")
 
 
+def _finish_axes(axes, result: Any, **legend: Any) -> None:
+    """Grid, legend and the failure mark on each of ``axes``."""
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(**legend)
+        _mark_failure(ax, result)
+
+
+def _save(fig, path: Path) -> Path:
+    """Lay out, write (110 dpi) and close ``fig``; return ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_plots(result: Any, out_dir: str | Path) -> list[Path]:
     """Write the four PNG plots of ``result`` into ``out_dir``; returns their paths."""
     import matplotlib
@@ -55,15 +73,9 @@ def write_plots(result: Any, out_dir: str | Path) -> list[Path]:
     axs[1].set_ylabel("position change [mm]")
     axs[2].set_ylabel("xyz Euler angles [deg]")
     axs[2].set_xlabel("time [s]")
-    for ax in axs:
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=9)
-        _mark_failure(ax, result)
+    _finish_axes(axs, result, loc="best", fontsize=9)
     axs[0].set_title(_title(result) + "\nobject pose (true, plant)")
-    fig.tight_layout()
-    paths.append(out / PLOT_FILES[0])
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out / PLOT_FILES[0]))
 
     # --- joint angles (Fig. 4)
     q, qref = np.degrees(result["q"]), np.degrees(result["q_ref"])
@@ -86,14 +98,9 @@ def write_plots(result: Any, out_dir: str | Path) -> list[Path]:
         ax.plot(t, qref[:, i], color=col, lw=1.5, ls=":", label=f"q{i + 1} reference")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("joint angle [deg]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, ncol=1)
+    _finish_axes([ax], result, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, ncol=1)
     ax.set_title(_title(result) + "\njoint angles (bold: commanded joints, dotted: references)")
-    _mark_failure(ax, result)
-    fig.tight_layout()
-    paths.append(out / PLOT_FILES[1])
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out / PLOT_FILES[1]))
 
     # --- interaction force (Fig. 5)
     fint, fref = result["f_int"], result["f_int_ref"]
@@ -105,14 +112,9 @@ def write_plots(result: Any, out_dir: str | Path) -> list[Path]:
         ax.plot(t, fref[:, i], col, lw=1.2, ls="--", label="reference" if fint.shape[1] == 1 else None)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("interaction force [N]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=9)
+    _finish_axes([ax], result, loc="best", fontsize=9)
     ax.set_title(_title(result) + "\ninteraction (squeeze) force")
-    _mark_failure(ax, result)
-    fig.tight_layout()
-    paths.append(out / PLOT_FILES[2])
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out / PLOT_FILES[2]))
 
     # --- contact deflections
     d = result["contact_deflection"]
@@ -121,21 +123,13 @@ def write_plots(result: Any, out_dir: str | Path) -> list[Path]:
     lin = [i for i, u in enumerate(ch.units) if u != "rad"]
     fig, axs = plt.subplots(2 if ang else 1, 1, figsize=(8, 7 if ang else 4.5), sharex=True, squeeze=False)
     axs = axs[:, 0]
-    for n, i in enumerate(lin):
-        axs[0].plot(t, 1e3 * d[:, i], lw=lw, color=f"C{n % 10}", label=ch.labels[i].replace("contact_deflection", "c"))
-    axs[0].set_ylabel("linear deflection [mm]")
-    if ang:
-        for n, i in enumerate(ang):
-            axs[1].plot(t, 1e3 * d[:, i], lw=lw, color=f"C{n % 10}", label=ch.labels[i].replace("contact_deflection", "c"))
-        axs[1].set_ylabel("angular deflection [mrad]")
+    groups = [(lin, "linear deflection [mm]"), (ang, "angular deflection [mrad]")][:len(axs)]
+    for ax, (rows, ylabel) in zip(axs, groups):
+        for n, i in enumerate(rows):
+            ax.plot(t, 1e3 * d[:, i], lw=lw, color=f"C{n % 10}", label=ch.labels[i].replace("contact_deflection", "c"))
+        ax.set_ylabel(ylabel)
     axs[-1].set_xlabel("time [s]")
-    for ax in axs:
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
-        _mark_failure(ax, result)
+    _finish_axes(axs, result, loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     axs[0].set_title(_title(result) + "\ncontact deflections (plant springs)")
-    fig.tight_layout()
-    paths.append(out / PLOT_FILES[3])
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(_save(fig, out / PLOT_FILES[3]))
     return paths
