@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from clib import core_library, ptr
+from robot_model.so3 import rotation_vector
 from robot_model.urdf import load_robot
 
 pin = pytest.importorskip("pinocchio")
@@ -150,14 +151,6 @@ def _random_state(nq, seed):
     return rng.uniform(-np.pi, np.pi, nq), rng.uniform(-2.0, 2.0, nq)
 
 
-def _log_so3(R):
-    """Rotation vector of R (angles well below pi)."""
-    c = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    th = np.arccos(c)
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
-    return v if th < 1e-12 else v * th / np.sin(th)
-
-
 def _rel(a, b):
     return np.max(np.abs(a - b)) / max(np.max(np.abs(b)), 1e-300)
 
@@ -210,7 +203,7 @@ def test_jacobian_vs_finite_differences(models, seed):
             Rm, pm_ = cm.forward(q - dq).pose(c)
             Jfd[:3, j] = (pp - pm_) / (2 * h)
             if cm.rows == 6:
-                Jfd[3:, j] = _log_so3(Rp @ Rm.T) / (2 * h)
+                Jfd[3:, j] = rotation_vector(Rp @ Rm.T) / (2 * h)
         assert _rel(J, Jfd) < 1e-8, (c, _rel(J, Jfd))
 
 
@@ -328,7 +321,7 @@ def test_kinetic_energy_from_frames(models):
     T = 0.0
     for i, jt in enumerate(cm.robot.joints):
         v = (cp[i] - cmn[i]) / (2 * h)
-        w = _log_so3(Rp[i] @ Rm[i].T) / (2 * h)
+        w = rotation_vector(Rp[i] @ Rm[i].T) / (2 * h)
         Iw = R0[i] @ jt.inertia @ R0[i].T
         T += 0.5 * jt.mass * v @ v + 0.5 * w @ Iw @ w
     assert abs(0.5 * qd @ M @ qd - T) / T < 1e-8
