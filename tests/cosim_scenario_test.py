@@ -48,22 +48,17 @@ def write(tmp_path, text, name="my.toml"):
     return p
 
 
-@pytest.mark.parametrize("text, key", [
+#: A misspelt key: the error names the key and the file.
+TYPOS = [
     ('[simulation]\nt_ned = 3.0\n', "simulation.t_ned"),
     ('[controller]\nkp = 0.3\n', "controller.kp"),
     ('[contoller]\nkP = 0.3\n', "contoller"),
     ('[controller]\nKj = { q1 = 600, q15 = 1 }\n', "controller.Kj.q15"),
     ('[references.q_rf]\nkind = "constant"\nvalue = 0\n', "references.q_rf"),
     ('[references.q_ref]\nkind = "constant"\nvalu = 0\n', "valu"),
-])
-def test_typo_names_key_and_file(tmp_path, text, key):
-    p = write(tmp_path, text)
-    with pytest.raises(ScenarioError) as e:
-        load_scenario(p)
-    assert key in str(e.value) and str(p) in str(e.value)
-
-
-@pytest.mark.parametrize("text, key", [
+]
+#: A value out of range or of the wrong type: the error names the key and the file.
+BAD_VALUES = [
     ('[simulation]\nmacro_step = -1e-3\n', "simulation.macro_step"),
     ('[simulation]\nfmi_version = 4\n', "simulation.fmi_version"),
     ('[simulation]\norder = "seidel"\n', "simulation.order"),
@@ -75,8 +70,11 @@ def test_typo_names_key_and_file(tmp_path, text, key):
     ('[references.f_int_ref]\nkind = "table"\nt = [0, 1]\nvalues = [1]\n', "values"),
     ('[references.q_ref]\nkind = "constant"\nindex = [15]\nvalue = 0\n', "index"),
     ('grasp = "one_hand"\n', "grasp"),
-])
-def test_bad_value_names_key_and_file(tmp_path, text, key):
+]
+
+
+@pytest.mark.parametrize("text, key", TYPOS + BAD_VALUES)
+def test_bad_file_names_key_and_file(tmp_path, text, key):
     p = write(tmp_path, text)
     with pytest.raises(ScenarioError) as e:
         load_scenario(p)

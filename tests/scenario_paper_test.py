@@ -70,12 +70,18 @@ def short_position_only(tmp_path_factory):
     return run_scenario("paper-position-only", out, t_end=5.0)
 
 
-def test_paper_position_only_short(short_position_only):
-    res = short_position_only
+def assert_held(res):
+    """The run finished, the object stayed in the hands (drift < 5 mm) and the squeeze settled."""
     s = res.summary
     assert s["status"] == "ok", s["failure"]
     assert drift_mm(res) < 5.0
     assert squeeze_error_after(res) < 0.5
+
+
+def test_paper_position_only_short(short_position_only):
+    res = short_position_only
+    s = res.summary
+    assert_held(res)
     assert s["internal_force_final_N"] == pytest.approx(20.0, abs=0.5)
     assert s["object_rotation_max_deg"] > 10.0  # the null-space task rotates the free orientation
     q = np.degrees(res["q"])
@@ -111,11 +117,8 @@ def test_jacobi_order_runs_and_differs():
 def test_paper_position_only_full(tmp_path):
     """Table II as printed (Mj = M), 20 s and on to 30 s without divergence."""
     res = run_scenario("paper-position-only", tmp_path, t_end=30.0)
-    s = res.summary
-    assert s["status"] == "ok", s["failure"]
-    assert drift_mm(res) < 5.0
-    assert s["object_rotation_change_deg"] > 10.0
-    assert squeeze_error_after(res) < 0.5
+    assert_held(res)
+    assert res.summary["object_rotation_change_deg"] > 10.0
     q20 = np.degrees(res.at("q", 20.0))
     assert abs(q20[Q1] - 30.0) < 2.0
     assert abs(q20[Q9] + 10.0) < 4.0
@@ -126,11 +129,8 @@ def test_paper_position_only_full(tmp_path):
 @pytest.mark.slow
 def test_paper_mj_identity_full(tmp_path):
     res = run_scenario("paper-position-only-mj-identity", tmp_path, t_end=20.0)
-    s = res.summary
-    assert s["status"] == "ok", s["failure"]
-    assert drift_mm(res) < 5.0
-    assert s["object_rotation_change_deg"] > 10.0
-    assert squeeze_error_after(res) < 0.5
+    assert_held(res)
+    assert res.summary["object_rotation_change_deg"] > 10.0
     q = np.degrees(res["q"][-1])
     assert abs(q[Q1] - 30.0) < 0.2
     assert abs(q[Q9] + 10.0) < 0.2
@@ -141,8 +141,5 @@ def test_paper_mj_identity_full(tmp_path):
 @pytest.mark.slow
 def test_paper_full_pose_full(tmp_path):
     res = run_scenario("paper-full-pose", tmp_path, t_end=20.0)
-    s = res.summary
-    assert s["status"] == "ok", s["failure"]
-    assert drift_mm(res) < 5.0
-    assert s["object_rotation_max_deg"] < 1.0
-    assert squeeze_error_after(res) < 0.5
+    assert_held(res)
+    assert res.summary["object_rotation_max_deg"] < 1.0
