@@ -29,7 +29,7 @@ C_DIR = Path(__file__).resolve().parent / "c"
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                            "-fvisibility=hidden")
 #: Hand-written sources of the controller core (no FMI dependency).
-CORE_SOURCES: tuple[str, ...] = ("linalg.c", "rbd.c", "law.c", "model.c")
+CORE_SOURCES: tuple[str, ...] = ("linalg.c", "mat3.c", "rbd.c", "law.c", "model.c")
 #: Environment variable naming a development overlay directory of C files (see module doc).
 OVERLAY_ENV = "FMU_CONTROLLER_C_OVERLAY"
 

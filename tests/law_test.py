@@ -210,11 +210,11 @@ def test_euler_xyz_convention_and_roundtrip():
     lib = _lib("two_arm_humanoid")
     rng = np.random.default_rng(5)
     for e in [*rng.uniform(-3, 3, size=(20, 3)) * [1, 0.5, 1], [np.pi / 2, 0, 0]]:
-        R = _R(lib, "law_euler_xyz_to_R", e)
+        R = _R(lib, "mat3_euler_xyz_to_R", e)
         # R = Rx(a) Ry(b) Rz(c): scipy intrinsic "XYZ"
         np.testing.assert_allclose(R, Rotation.from_euler("XYZ", e).as_matrix(), atol=1e-14)
-        e2 = _vec(lib, "law_R_to_euler_xyz", R)
-        np.testing.assert_allclose(_R(lib, "law_euler_xyz_to_R", e2), R, atol=1e-13)
+        e2 = _vec(lib, "mat3_R_to_euler_xyz", R)
+        np.testing.assert_allclose(_R(lib, "mat3_euler_xyz_to_R", e2), R, atol=1e-13)
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-4, 0.5, 2.0, 2.5, np.pi - 1e-3, np.pi - 1e-8])
@@ -226,8 +226,8 @@ def test_rotvec_log_exp(angle):
         a /= np.linalg.norm(a)
         v = angle * a
         R = Rotation.from_rotvec(v).as_matrix()
-        np.testing.assert_allclose(_R(lib, "law_rotvec_to_R", v), R, atol=1e-14)
-        np.testing.assert_allclose(_vec(lib, "law_rotvec", R), v, atol=1e-7 if angle > 3 else 1e-12)
+        np.testing.assert_allclose(_R(lib, "mat3_rotvec_to_R", v), R, atol=1e-14)
+        np.testing.assert_allclose(_vec(lib, "mat3_rotvec", R), v, atol=1e-7 if angle > 3 else 1e-12)
 
 
 def _spd_with_spectrum(rng, lam):

@@ -4,6 +4,7 @@
 
 #include "law.h"
 #include "linalg.h"
+#include "mat3.h"
 
 #define NQ LAW_NQ
 #define NX LAW_NX
@@ -11,103 +12,10 @@
 
 /* ---- small helpers ------------------------------------------------------------------ */
 
-static void skew(const double a[3], double S[9]) {
-    S[0] = 0.0;   S[1] = -a[2]; S[2] = a[1];
-    S[3] = a[2];  S[4] = 0.0;   S[5] = -a[0];
-    S[6] = -a[1]; S[7] = a[0];  S[8] = 0.0;
-}
-
-static void cross(const double a[3], const double b[3], double c[3]) {
-    c[0] = a[1] * b[2] - a[2] * b[1];
-    c[1] = a[2] * b[0] - a[0] * b[2];
-    c[2] = a[0] * b[1] - a[1] * b[0];
-}
-
-static double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-
 static double dotn(int n, const double *a, const double *b) {
     double s = 0.0;
     for (int i = 0; i < n; i++) s += a[i] * b[i];
     return s;
-}
-
-/* C = A B, 3x3 */
-static void mat3_mul(const double A[9], const double B[9], double C[9]) {
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
-}
-/* C = A^T B */
-static void mat3_tmul(const double A[9], const double B[9], double C[9]) {
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            C[3 * i + j] = A[i] * B[j] + A[3 + i] * B[3 + j] + A[6 + i] * B[6 + j];
-}
-/* C = A B^T */
-static void mat3_mult(const double A[9], const double B[9], double C[9]) {
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            C[3 * i + j] = A[3 * i] * B[3 * j] + A[3 * i + 1] * B[3 * j + 1] + A[3 * i + 2] * B[3 * j + 2];
-}
-static void mat3_vec(const double A[9], const double x[3], double y[3]) {
-    for (int i = 0; i < 3; i++) y[i] = A[3 * i] * x[0] + A[3 * i + 1] * x[1] + A[3 * i + 2] * x[2];
-}
-static void mat3_tvec(const double A[9], const double x[3], double y[3]) {
-    for (int i = 0; i < 3; i++) y[i] = A[i] * x[0] + A[3 + i] * x[1] + A[6 + i] * x[2];
-}
-
-/* ---- rotations ---------------------------------------------------------------------- */
-
-void law_euler_xyz_to_R(const double e[3], double R[9]) {
-    double ca = cos(e[0]), sa = sin(e[0]), cb = cos(e[1]), sb = sin(e[1]), cc = cos(e[2]), sc = sin(e[2]);
-    R[0] = cb * cc;                R[1] = -cb * sc;               R[2] = sb;
-    R[3] = ca * sc + sa * sb * cc; R[4] = ca * cc - sa * sb * sc; R[5] = -sa * cb;
-    R[6] = sa * sc - ca * sb * cc; R[7] = sa * cc + ca * sb * sc; R[8] = ca * cb;
-}
-
-void law_R_to_euler_xyz(const double R[9], double e[3]) {
-    e[1] = atan2(R[2], sqrt(R[0] * R[0] + R[1] * R[1]));
-    if (fabs(R[0]) + fabs(R[1]) < 1e-12) { /* gimbal lock: b = +-pi/2, put all in a */
-        e[2] = 0.0;
-        e[0] = atan2(R[7], R[4]);
-    } else {
-        e[0] = atan2(-R[5], R[8]);
-        e[2] = atan2(-R[1], R[0]);
-    }
-}
-
-void law_rotvec(const double R[9], double v[3]) {
-    double w[3] = {0.5 * (R[7] - R[5]), 0.5 * (R[2] - R[6]), 0.5 * (R[3] - R[1])}; /* sin(t) a */
-    double s = sqrt(dot3(w, w));
-    double c = 0.5 * (R[0] + R[4] + R[8] - 1.0);
-    double t = atan2(s, c);
-    if (c > -0.5) { /* t < 120 deg: axis from the skew part, well conditioned */
-        double k = (s > 1e-12) ? t / s : 1.0 + t * t / 6.0;
-        for (int i = 0; i < 3; i++) v[i] = k * w[i];
-        return;
-    }
-    /* near pi: (R + R^T)/2 - c I = (1 - c) a a^T; take the largest column */
-    double B[9];
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) B[3 * i + j] = 0.5 * (R[3 * i + j] + R[3 * j + i]) - (i == j ? c : 0.0);
-    int k = 0;
-    if (B[4] > B[0]) k = 1;
-    if (B[8] > B[3 * k + k]) k = 2;
-    double a[3] = {B[k], B[3 + k], B[6 + k]};
-    double n = sqrt(dot3(a, a));
-    if (n <= 0.0) { v[0] = v[1] = v[2] = 0.0; return; }
-    if (dot3(a, w) < 0.0) n = -n;
-    for (int i = 0; i < 3; i++) v[i] = t * a[i] / n;
-}
-
-void law_rotvec_to_R(const double v[3], double R[9]) {
-    double t = sqrt(dot3(v, v));
-    double a = (t > 1e-8) ? sin(t) / t : 1.0 - t * t / 6.0;
-    double b = (t > 1e-8) ? (1.0 - cos(t)) / (t * t) : 0.5 - t * t / 24.0;
-    double K[9], K2[9];
-    skew(v, K);
-    mat3_mul(K, K, K2);
-    for (int i = 0; i < 9; i++) R[i] = a * K[i] + b * K2[i] + ((i % 4) == 0 ? 1.0 : 0.0);
 }
 
 /* ---- object frame ------------------------------------------------------------------- */
@@ -117,18 +25,18 @@ void law_rotvec_to_R(const double v[3], double R[9]) {
  * Coincident p1 = p2 give x = world +x.  See law.h. */
 static void two_point_frame(const double x_in[3], double R[9]) {
     double x[3] = {x_in[0], x_in[1], x_in[2]}, z[3], y[3];
-    double nx = sqrt(dot3(x, x));
+    double nx = sqrt(vec3_dot(x, x));
     if (nx > 0.0) for (int i = 0; i < 3; i++) x[i] /= nx;
     else x[0] = 1.0, x[1] = 0.0, x[2] = 0.0;
     double u[3] = {0.0, 0.0, 1.0};
     for (int pass = 0; pass < 2; pass++) {
-        double a = dot3(u, x);
+        double a = vec3_dot(u, x);
         for (int i = 0; i < 3; i++) z[i] = u[i] - a * x[i];
-        double nz = sqrt(dot3(z, z));
+        double nz = sqrt(vec3_dot(z, z));
         if (nz >= 1e-6 || pass == 1) { for (int i = 0; i < 3; i++) z[i] /= nz; break; }
         u[1] = 1.0, u[2] = 0.0; /* x (nearly) vertical: use world +y */
     }
-    cross(z, x, y);
+    vec3_cross(z, x, y);
     for (int i = 0; i < 3; i++) { R[3 * i] = x[i]; R[3 * i + 1] = y[i]; R[3 * i + 2] = z[i]; }
 }
 
@@ -141,13 +49,13 @@ void law_triangle_frame(int nc, const double *pc, double R[9]) {
     for (int i = 0; i < 3; i++) x[i] = pc[3 + i] - pc[i];
     if (nc < 3) { two_point_frame(x, R); return; }
     for (int i = 0; i < 3; i++) d[i] = pc[6 + i] - pc[i];
-    cross(x, d, z);
-    double nx = sqrt(dot3(x, x)), nz = sqrt(dot3(z, z));
+    vec3_cross(x, d, z);
+    double nx = sqrt(vec3_dot(x, x)), nz = sqrt(vec3_dot(z, z));
     /* p1, p2, p3 collinear to 1e-9 rad (or two of them coincident): no plane, use the rule
      * of two contacts */
-    if (!(nz > 1e-9 * nx * sqrt(dot3(d, d)))) { two_point_frame(x, R); return; }
+    if (!(nz > 1e-9 * nx * sqrt(vec3_dot(d, d)))) { two_point_frame(x, R); return; }
     for (int i = 0; i < 3; i++) { x[i] /= nx; z[i] /= nz; }
-    cross(z, x, y);
+    vec3_cross(z, x, y);
     for (int i = 0; i < 3; i++) { R[3 * i] = x[i]; R[3 * i + 1] = y[i]; R[3 * i + 2] = z[i]; }
 }
 
@@ -174,7 +82,7 @@ void law_capture_offsets(int rigid, int nc, const double *Rc, const double *pc,
 void law_offsets_from_param(int nc, const double *grasp_offset, double *offset_p, double *offset_R) {
     for (int i = 0; i < nc; i++) {
         memcpy(offset_p + 3 * i, grasp_offset + 6 * i, 3 * sizeof(double));
-        law_rotvec_to_R(grasp_offset + 6 * i + 3, offset_R + 9 * i);
+        mat3_rotvec_to_R(grasp_offset + 6 * i + 3, offset_R + 9 * i);
     }
 }
 
@@ -214,7 +122,7 @@ void law_grasp_matrix(int rigid, int nc, const double *r, double *G) {
     memset(G, 0, (size_t)nx * 6 * sizeof(double));
     for (int i = 0; i < nc; i++) {
         double S[9];
-        skew(r + 3 * i, S);
+        mat3_skew(r + 3 * i, S);
         double *g = G + (size_t)rows * i * 6;
         for (int a = 0; a < 3; a++) {
             g[6 * a + a] = 1.0;
@@ -294,25 +202,25 @@ static int E_three_finger_position(const double *r, double *E) {
     double best = -1.0, n[3] = {0.0, 0.0, 0.0};
     int bp = 0;
     double scale = 0.0;
-    for (int i = 0; i < 3; i++) scale += dot3(r + 3 * i, r + 3 * i);
+    for (int i = 0; i < 3; i++) scale += vec3_dot(r + 3 * i, r + 3 * i);
     for (int k = 0; k < 3; k++) {
         double c[3];
-        cross(r + 3 * pairs[k][0], r + 3 * pairs[k][1], c);
-        double v = dot3(c, c);
+        vec3_cross(r + 3 * pairs[k][0], r + 3 * pairs[k][1], c);
+        double v = vec3_dot(c, c);
         if (v > best) { best = v; bp = k; memcpy(n, c, sizeof n); }
     }
     if (!(best > 1e-16 * scale * scale) || scale <= 0.0) return -1; /* collinear: numeric */
     int i1 = pairs[bp][0], i2 = pairs[bp][1], i3 = pairs[bp][2];
     const double *r1 = r + 3 * i1, *r2 = r + 3 * i2, *r3 = r + 3 * i3;
     double t[3];
-    cross(r3, r2, t);
-    double alpha = dot3(t, n) / best;
-    cross(r1, r3, t);
-    double beta = dot3(t, n) / best;
-    double gamma = dot3(r3, n) / best;
+    vec3_cross(r3, r2, t);
+    double alpha = vec3_dot(t, n) / best;
+    vec3_cross(r1, r3, t);
+    double beta = vec3_dot(t, n) / best;
+    double gamma = vec3_dot(r3, n) / best;
     double S1[9], S2[9];
-    skew(r1, S1);
-    skew(r2, S2);
+    mat3_skew(r1, S1);
+    mat3_skew(r2, S2);
     memset(E, 0, 6 * 9 * sizeof(double));
     for (int a = 0; a < 3; a++) {
         E[0 * 9 + 3 * i1 + a] = r1[a];
@@ -339,8 +247,8 @@ static int E_explicit(int rigid, int nc, const double *r, const int mask[6], dou
     }
     if (rigid && nc == 2 && (pos && nori)) { /* two-hand, position-only */
         double S1[9], S2[9];
-        skew(r, S1);
-        skew(r + 3, S2);
+        mat3_skew(r, S1);
+        mat3_skew(r + 3, S2);
         memset(E, 0, 9 * 12 * sizeof(double));
         for (int a = 0; a < 3; a++) {
             E[a * 12 + a] = 1.0;
@@ -615,13 +523,13 @@ static void tree_ltl_solve(int n, const double *L, double *x) {
     }
 }
 
-/* G^T G in closed form: per contact [[I, -S], [S, -S S (+ I for hands)]], S = skew(r_i) */
+/* G^T G in closed form: per contact [[I, -S], [S, -S S (+ I for hands)]], S = mat3_skew(r_i) */
 static void grasp_gram(int rigid, int nc, const double *r, double *A) {
     memset(A, 0, 36 * sizeof(double));
     for (int i = 0; i < nc; i++) {
         const double *ri = r + 3 * i;
-        double S[9], rr = dot3(ri, ri);
-        skew(ri, S);
+        double S[9], rr = vec3_dot(ri, ri);
+        mat3_skew(ri, S);
         for (int a = 0; a < 3; a++) {
             A[6 * a + a] += 1.0;
             A[6 * (3 + a) + 3 + a] += rr + (rigid ? 1.0 : 0.0);
@@ -946,13 +854,13 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
 
     /* pose output and error */
     memcpy(out->y_est, w->p_O, 3 * sizeof(double));
-    law_R_to_euler_xyz(w->R_O, out->y_est + 3);
+    mat3_R_to_euler_xyz(w->R_O, out->y_est + 3);
     {
         double Rref[9], Rerr[9];
-        law_euler_xyz_to_R(in->y_ref + 3, Rref);
+        mat3_euler_xyz_to_R(in->y_ref + 3, Rref);
         mat3_mult(w->R_O, Rref, Rerr);
         for (int k = 0; k < 3; k++) out->dy[k] = w->p_O[k] - in->y_ref[k];
-        law_rotvec(Rerr, out->dy + 3);
+        mat3_rotvec(Rerr, out->dy + 3);
     }
 
     /* wrench estimate F = -G^T f - m g_hat   (18) */
@@ -961,7 +869,7 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     if (P->use_object_weight) {
         double rG[3], rxg[3];
         mat3_vec(w->R_O, P->object_com, rG);
-        cross(rG, P->gravity, rxg);
+        vec3_cross(rG, P->gravity, rxg);
         for (int k = 0; k < 3; k++) {
             out->F_est[k] -= P->object_mass * P->gravity[k];
             out->F_est[3 + k] -= P->object_mass * rxg[k];
@@ -977,7 +885,7 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
             for (int j = i + 1; j < NC; j++, pr++) {
                 double u[3];
                 for (int k = 0; k < 3; k++) u[k] = in->pc[3 * j + k] - in->pc[3 * i + k];
-                double nu = sqrt(dot3(u, u));
+                double nu = sqrt(vec3_dot(u, u));
                 if (nu > 0.0)
                     for (int k = 0; k < 3; k++) u[k] /= nu;
                 double fij = 0.0;
@@ -993,8 +901,8 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
         const double *om = yd + 3;
         for (int i = 0; i < NC; i++) {
             double wr[3], wwr[3];
-            cross(om, w->r[i], wr);
-            cross(om, wr, wwr);
+            vec3_cross(om, w->r[i], wr);
+            vec3_cross(om, wr, wwr);
             for (int k = 0; k < 3; k++) w->h[cr * i + k] = wwr[k] + arel[i][k];
             if (rigid)
                 for (int k = 0; k < 3; k++) w->h[cr * i + 3 + k] = 0.0; /* alpha_rel = 0 */

@@ -170,12 +170,6 @@ int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V
 /* Regularised inverse of one singular value (see the header comment). */
 double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max);
 
-/* Rotations */
-void law_euler_xyz_to_R(const double e[3], double R[9]);   /* R = Rx(a) Ry(b) Rz(c)   */
-void law_R_to_euler_xyz(const double R[9], double e[3]);
-void law_rotvec(const double R[9], double v[3]);            /* log map, angle in [0, pi] */
-void law_rotvec_to_R(const double v[3], double R[9]);       /* exp map                  */
-
 /* Frame of the point contacts pc (nc x 3, world), the carrier of the object orientation for
  * fingers (docs/architecture.md "Object frame"); reads only pc[0 .. 3 min(nc, 3) - 1]:
  * - nc >= 3: the triangle of the FIRST THREE contacts: x along p2 - p1, z along

@@ -21,64 +21,10 @@
  * origin.  No heap, no recursion. */
 #include "rbd.h"
 
+#include "mat3.h"
+
 #include <math.h>
 #include <string.h>
-
-/* ---- 3-vector / 3x3 helpers (row-major) ------------------------------------------------ */
-
-static inline void cross3(const double a[3], const double b[3], double out[3])
-{
-    const double x = a[1] * b[2] - a[2] * b[1];
-    const double y = a[2] * b[0] - a[0] * b[2];
-    const double z = a[0] * b[1] - a[1] * b[0];
-    out[0] = x;
-    out[1] = y;
-    out[2] = z;
-}
-
-static inline double dot3(const double a[3], const double b[3])
-{
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-
-/* C = A B */
-static inline void mul33(const double A[9], const double B[9], double C[9])
-{
-    int i;
-    for (i = 0; i < 3; ++i) {
-        const double a0 = A[3 * i], a1 = A[3 * i + 1], a2 = A[3 * i + 2];
-        C[3 * i] = a0 * B[0] + a1 * B[3] + a2 * B[6];
-        C[3 * i + 1] = a0 * B[1] + a1 * B[4] + a2 * B[7];
-        C[3 * i + 2] = a0 * B[2] + a1 * B[5] + a2 * B[8];
-    }
-}
-
-/* y = A x */
-static inline void mul3v(const double A[9], const double x[3], double y[3])
-{
-    const double y0 = A[0] * x[0] + A[1] * x[1] + A[2] * x[2];
-    const double y1 = A[3] * x[0] + A[4] * x[1] + A[5] * x[2];
-    const double y2 = A[6] * x[0] + A[7] * x[1] + A[8] * x[2];
-    y[0] = y0;
-    y[1] = y1;
-    y[2] = y2;
-}
-
-/* Rodrigues: rotation by angle q about the unit axis a */
-static inline void axis_rotation(const double a[3], double q, double R[9])
-{
-    const double s = sin(q), c = cos(q), v = 1.0 - c;
-    const double x = a[0], y = a[1], z = a[2];
-    R[0] = c + v * x * x;
-    R[1] = v * x * y - s * z;
-    R[2] = v * x * z + s * y;
-    R[3] = v * x * y + s * z;
-    R[4] = c + v * y * y;
-    R[5] = v * y * z - s * x;
-    R[6] = v * x * z - s * y;
-    R[7] = v * y * z + s * x;
-    R[8] = c + v * z * z;
-}
 
 unsigned long rbd_data_size(void)
 {
@@ -139,7 +85,7 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
         d->q[i] = qi;
         d->qd[i] = qdi;
         if (is_identity(jt->R0)) memcpy(RpR0, Rp, sizeof RpR0);
-        else mul33(Rp, jt->R0, RpR0);
+        else mat3_mul(Rp, jt->R0, RpR0);
         const int ax = coordinate_axis(jt->axis);
         /* joint origin on the parent's (p0 = 0 exactly): r = 0 and every product with r
          * below vanishes; skipped, which leaves the sums bitwise unchanged */
@@ -148,10 +94,10 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
             const int a = ax > 0 ? ax - 1 : -ax - 1;
             for (k = 0; k < 3; ++k) d->z[i][k] = ax > 0 ? RpR0[3 * k + a] : -RpR0[3 * k + a];
         } else {
-            mul3v(RpR0, jt->axis, d->z[i]); /* world axis: unchanged by the joint's own motion */
+            mat3_vec(RpR0, jt->axis, d->z[i]); /* world axis: unchanged by the joint's own motion */
         }
         if (at_parent) r[0] = r[1] = r[2] = 0.0;
-        else mul3v(Rp, jt->p0, r);
+        else mat3_vec(Rp, jt->p0, r);
         if (jt->prismatic) {
             memcpy(d->R[i], RpR0, sizeof RpR0);
             for (k = 0; k < 3; ++k) r[k] += d->z[i][k] * qi;
@@ -170,8 +116,8 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
                 }
             } else {
                 double Rq[9];
-                axis_rotation(jt->axis, qi, Rq);
-                mul33(RpR0, Rq, d->R[i]);
+                mat3_axis_rotation(jt->axis, qi, Rq);
+                mat3_mul(RpR0, Rq, d->R[i]);
             }
         }
         for (k = 0; k < 3; ++k) {
@@ -181,7 +127,7 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
         if (at_parent && !jt->prismatic) {
             /* revolute about an axis through the parent's origin: v, lb as the parent's */
             double wzq[3];
-            cross3(wp, zq, wzq);
+            vec3_cross(wp, zq, wzq);
             for (k = 0; k < 3; ++k) {
                 d->w[i][k] = wp[k] + zq[k];
                 d->v[i][k] = vp[k];
@@ -190,7 +136,7 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
             }
         } else {
             /* velocities */
-            cross3(wp, r, t);
+            vec3_cross(wp, r, t);
             if (jt->prismatic) {
                 for (k = 0; k < 3; ++k) {
                     d->w[i][k] = wp[k];
@@ -205,9 +151,9 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
             /* accelerations for qdd = 0 */
             {
                 double a1[3], a2[3], wzq[3];
-                cross3(abp, r, a1);
-                cross3(wp, t, a2); /* w_p x (w_p x r) */
-                cross3(wp, zq, wzq);
+                vec3_cross(abp, r, a1);
+                vec3_cross(wp, t, a2); /* w_p x (w_p x r) */
+                vec3_cross(wp, zq, wzq);
                 if (jt->prismatic) {
                     for (k = 0; k < 3; ++k) {
                         d->ab[i][k] = abp[k];
@@ -235,7 +181,7 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
             const double *Ri = d->R[i];
             const double I0 = jt->I[0], I1 = jt->I[4], I2 = jt->I[8];
             int a, b;
-            mul3v(Ri, jt->com, rc);
+            mat3_vec(Ri, jt->com, rc);
             for (k = 0; k < 3; ++k) {
                 d->rc[i][k] = rc[k];
                 d->com[i][k] = d->p[i][k] + rc[k];
@@ -251,13 +197,13 @@ void rbd_forward(const double *q, const double *qd, RbdData *d)
         } else {
             double rc[3], tmp[9];
             const double *Ri = d->R[i];
-            mul3v(Ri, jt->com, rc);
+            mat3_vec(Ri, jt->com, rc);
             for (k = 0; k < 3; ++k) {
                 d->rc[i][k] = rc[k];
                 d->com[i][k] = d->p[i][k] + rc[k];
             }
             /* Iw = R I R^T */
-            mul33(Ri, jt->I, tmp);
+            mat3_mul(Ri, jt->I, tmp);
             {
                 int a, b;
                 for (a = 0; a < 3; ++a)
@@ -293,8 +239,8 @@ void rbd_contact_pose(const RbdData *d, int c, double R[9], double p[3])
     }
     ct = &robot_contacts[c];
     Rb = d->R[ct->parent];
-    mul33(Rb, ct->R, R);
-    mul3v(Rb, ct->p, r);
+    mat3_mul(Rb, ct->R, R);
+    mat3_vec(Rb, ct->p, r);
     for (k = 0; k < 3; ++k) p[k] = d->p[ct->parent][k] + r[k];
 }
 
@@ -307,7 +253,7 @@ void rbd_contact_jacobian(const RbdData *d, int c, double *J)
     if (!contact_ok(c)) return;
     {
         const RobotContact *ct = &robot_contacts[c];
-        mul3v(d->R[ct->parent], ct->p, r);
+        mat3_vec(d->R[ct->parent], ct->p, r);
         for (k = 0; k < 3; ++k) pc[k] = d->p[ct->parent][k] + r[k];
         for (j = ct->parent; j >= 0; j = robot_joints[j].parent) {
             const double *z = d->z[j];
@@ -316,7 +262,7 @@ void rbd_contact_jacobian(const RbdData *d, int c, double *J)
             } else {
                 double dpos[3], lin[3];
                 for (k = 0; k < 3; ++k) dpos[k] = pc[k] - d->p[j][k];
-                cross3(z, dpos, lin);
+                vec3_cross(z, dpos, lin);
                 for (k = 0; k < 3; ++k) J[k * ROBOT_NQ + j] = lin[k];
                 if (rows == 6)
                     for (k = 0; k < 3; ++k) J[(3 + k) * ROBOT_NQ + j] = z[k];
@@ -334,10 +280,10 @@ void rbd_contact_jdot_qd(const RbdData *d, int c, double *out)
         const RobotContact *ct = &robot_contacts[c];
         const int b = ct->parent;
         double r[3], t[3], a1[3], a2[3];
-        mul3v(d->R[b], ct->p, r);
-        cross3(d->w[b], r, t);
-        cross3(d->ab[b], r, a1);
-        cross3(d->w[b], t, a2);
+        mat3_vec(d->R[b], ct->p, r);
+        vec3_cross(d->w[b], r, t);
+        vec3_cross(d->ab[b], r, a1);
+        vec3_cross(d->w[b], t, a2);
         for (k = 0; k < 3; ++k) out[k] = d->lb[b][k] + a1[k] + a2[k];
         if (ROBOT_CROWS == 6)
             for (k = 0; k < 3; ++k) out[3 + k] = d->ab[b][k];
@@ -368,7 +314,7 @@ void rbd_mass_matrix(const RbdData *d, double *M)
         const double *c = d->com[i];
         const double *Ic = d->Iw[i];
         SpInertia *s = &C[i];
-        if (!robot_joints[i].prismatic) cross3(d->p[i], d->z[i], vz[i]);
+        if (!robot_joints[i].prismatic) vec3_cross(d->p[i], d->z[i], vz[i]);
         if (massless(&robot_joints[i])) {
             memset(s, 0, sizeof *s);
             empty[i] = 1;
@@ -376,7 +322,7 @@ void rbd_mass_matrix(const RbdData *d, double *M)
         }
         empty[i] = 0;
         {
-            const double cc = dot3(c, c);
+            const double cc = vec3_dot(c, c);
             s->m = m;
             for (k = 0; k < 3; ++k) s->h[k] = m * c[k];
             /* -[c]x[c]x = |c|^2 I - c c^T */
@@ -414,16 +360,16 @@ void rbd_mass_matrix(const RbdData *d, double *M)
             }
         }
         /* force of composite body i for that motion */
-        cross3(w, s->h, t);
+        vec3_cross(w, s->h, t);
         for (k = 0; k < 3; ++k) fl[k] = s->m * vO[k] + t[k];
-        mul3v(s->Io, w, fa);
-        cross3(s->h, vO, t);
+        mat3_vec(s->Io, w, fa);
+        vec3_cross(s->h, vO, t);
         for (k = 0; k < 3; ++k) fa[k] += t[k];
         /* project on the motion subspaces of i and its ancestors */
         for (j = i; j >= 0; j = robot_joints[j].parent) {
             double v;
-            if (robot_joints[j].prismatic) v = dot3(d->z[j], fl);
-            else v = dot3(d->z[j], fa) + dot3(vz[j], fl);
+            if (robot_joints[j].prismatic) v = vec3_dot(d->z[j], fl);
+            else v = vec3_dot(d->z[j], fa) + vec3_dot(vz[j], fl);
             M[i * ROBOT_NQ + j] = v;
             M[j * ROBOT_NQ + i] = v;
         }
@@ -445,30 +391,30 @@ void rbd_bias_forces(const RbdData *d, const double gravity[3], double *c)
             continue;
         }
         /* COM acceleration (qdd = 0) */
-        cross3(d->ab[i], rc, t);
-        cross3(w, rc, t2);
-        cross3(w, t2, ac);
+        vec3_cross(d->ab[i], rc, t);
+        vec3_cross(w, rc, t2);
+        vec3_cross(w, t2, ac);
         for (k = 0; k < 3; ++k) {
             ac[k] += d->lb[i][k] + t[k];
             F[i][k] = m * (ac[k] - gravity[k]);
         }
         /* Euler: n_c = Ic ab + w x (Ic w), then moment about O: n_c + c x f */
-        mul3v(d->Iw[i], w, Iw_w);
-        mul3v(d->Iw[i], d->ab[i], Ia);
-        cross3(w, Iw_w, n);
-        cross3(d->com[i], F[i], t);
+        mat3_vec(d->Iw[i], w, Iw_w);
+        mat3_vec(d->Iw[i], d->ab[i], Ia);
+        vec3_cross(w, Iw_w, n);
+        vec3_cross(d->com[i], F[i], t);
         for (k = 0; k < 3; ++k) N[i][k] = Ia[k] + n[k] + t[k];
     }
     for (i = ROBOT_NQ - 1; i >= 0; --i) {
         const int pa = robot_joints[i].parent;
         if (robot_joints[i].prismatic) {
-            c[i] = dot3(d->z[i], F[i]);
+            c[i] = vec3_dot(d->z[i], F[i]);
         } else {
             /* moment about p_i: N - p_i x F */
             double pxF[3], Ni[3];
-            cross3(d->p[i], F[i], pxF);
+            vec3_cross(d->p[i], F[i], pxF);
             for (k = 0; k < 3; ++k) Ni[k] = N[i][k] - pxF[k];
-            c[i] = dot3(d->z[i], Ni);
+            c[i] = vec3_dot(d->z[i], Ni);
         }
         if (pa >= 0)
             for (k = 0; k < 3; ++k) {
