@@ -22,14 +22,19 @@ from typing import Sequence
 from .codegen import write_model_vars, write_robot_data
 from .robot import RobotModel, load_robot
 
-__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
+__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                            "-fvisibility=hidden")
 #: Hand-written sources of the controller core (no FMI dependency).
-CORE_SOURCES: tuple[str, ...] = ("linalg.c", "mat3.c", "rbd.c", "law.c", "model.c")
+CORE_SOURCES: tuple[str, ...] = ("linalg.c", "mat3.c", "rbd.c", "eig_extremes.c", "tree_ltl.c", "law_pinv.c",
+                                 "law.c", "model.c")
+#: Test-only C files (entry points for the ctypes tests): compiled into the core library of
+#: the tests when asked for (``test_hooks=True``), never into an FMU nor copied into its sources.
+TEST_SOURCES: tuple[str, ...] = ("test_hooks.c",)
+TEST_FILES: tuple[str, ...] = ("test_hooks.c", "test_hooks.h")
 #: Environment variable naming a development overlay directory of C files (see module doc).
 OVERLAY_ENV = "FMU_CONTROLLER_C_OVERLAY"
 
@@ -70,18 +75,22 @@ def _c_files() -> dict[str, Path]:
     return files
 
 
-def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | None = None) -> list[Path]:
+def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | None = None,
+                     test_hooks: bool = False) -> list[Path]:
     """Copy ``c/*.c|*.h`` into ``src_dir`` and generate robot_data.* and model_vars.* there.
 
     With ``fmi_version`` 2 or 3 also generate ``fmu_info.h`` (model identifier and the
     GUID / instantiation token of the matching ``modelDescription.xml``), which the FMI
-    wrapper includes.
+    wrapper includes.  The test-only files (:data:`TEST_FILES`) are copied only with
+    ``test_hooks``.
     """
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
     src_dir = Path(src_dir)
     src_dir.mkdir(parents=True, exist_ok=True)
     files = []
     for name, f in _c_files().items():
+        if name in TEST_FILES and not test_hooks:
+            continue
         shutil.copy2(f, src_dir / name)
         files.append(src_dir / name)
     files += write_robot_data(model, src_dir)
@@ -129,20 +138,23 @@ def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_ver
 
 
 def compile_library(robot: RobotModel | str, out_path: Path, fmi_version: int | None = None,
-                    sources: Sequence[str] | None = None, extra_flags: Sequence[str] = ()) -> Path:
+                    sources: Sequence[str] | None = None, extra_flags: Sequence[str] = (),
+                    test_hooks: bool = False) -> Path:
     """Build a shared library for ``robot``.
 
     ``fmi_version`` None compiles only the core (``CORE_SOURCES`` plus generated files) with
     default symbol visibility, for ctypes tests; 2 or 3 adds the FMI wrapper
     (:func:`fmi_wrapper_sources`: ``fmu_common.c`` and ``fmi2.c`` / ``fmi3.c``) and the FMI
-    headers from fmpy.  The sources are generated into
-    ``<out_path stem>_src`` next to ``out_path``.
+    headers from fmpy.  ``test_hooks`` adds :data:`TEST_SOURCES` (tests only).  The sources
+    are generated into ``<out_path stem>_src`` next to ``out_path``.
     """
     out_path = Path(out_path)
     src_dir = out_path.parent / (out_path.stem + "_src")
-    generate_sources(robot, src_dir, fmi_version)
+    generate_sources(robot, src_dir, fmi_version, test_hooks=test_hooks)
     names = list(sources) if sources is not None else list(CORE_SOURCES)
     names += ["robot_data.c", "model_vars.c"]
+    if test_hooks:
+        names += [n for n in TEST_SOURCES if n not in names]
     if fmi_version is not None:
         names += fmi_wrapper_sources(fmi_version)
     return compile_sources(src_dir, names, out_path, fmi_version, extra_flags)

@@ -20,10 +20,13 @@ DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 @lru_cache(maxsize=None)
 def core_library(robot: str, sources: tuple[str, ...] = CORE_SOURCES) -> ctypes.CDLL:
-    """Compile ``sources`` (plus the generated robot/variable files) for ``robot`` and load it."""
+    """Compile ``sources`` (plus the generated robot/variable files) for ``robot`` and load it.
+
+    With the law among the sources, the test hooks (``TEST_SOURCES``) are compiled in too.
+    """
     tag = "_".join(Path(s).stem for s in sources)
     out = _TMP / f"lib_{Path(robot).stem}_{tag}.so"
-    compile_library(robot, out, fmi_version=None, sources=list(sources))
+    compile_library(robot, out, fmi_version=None, sources=list(sources), test_hooks="law.c" in sources)
     return ctypes.CDLL(str(out))
 
 

@@ -5,18 +5,12 @@
 #include "law.h"
 #include "linalg.h"
 #include "mat3.h"
+#include "eig_extremes.h"
+#include "tree_ltl.h"
 
 #define NQ LAW_NQ
 #define NX LAW_NX
 #define NC LAW_NC
-
-/* ---- small helpers ------------------------------------------------------------------ */
-
-static double dotn(int n, const double *a, const double *b) {
-    double s = 0.0;
-    for (int i = 0; i < n; i++) s += a[i] * b[i];
-    return s;
-}
 
 /* ---- object frame ------------------------------------------------------------------- */
 
@@ -136,10 +130,10 @@ void law_grasp_matrix(int rigid, int nc, const double *r, double *G) {
 static double orth_against(int m, int nq, const double *Q, double *x) {
     for (int pass = 0; pass < 2; pass++)
         for (int k = 0; k < nq; k++) {
-            double d = dotn(m, Q + (size_t)k * m, x);
+            double d = la_dotn(m, Q + (size_t)k * m, x);
             for (int i = 0; i < m; i++) x[i] -= d * Q[(size_t)k * m + i];
         }
-    return sqrt(dotn(m, x, x));
+    return sqrt(la_dotn(m, x, x));
 }
 
 int law_left_null(int m, int k, const double *A, double *E) {
@@ -174,7 +168,7 @@ int law_left_null(int m, int k, const double *A, double *E) {
         double bn = 0.0;
         for (int c = 0; c < m; c++) {
             if (used[c]) continue;
-            double n = dotn(m, W + (size_t)c * m, W + (size_t)c * m);
+            double n = la_dotn(m, W + (size_t)c * m, W + (size_t)c * m);
             if (n > bn) { bn = n; best = c; }
         }
         if (best < 0 || bn < 1e-20) break;
@@ -186,7 +180,7 @@ int law_left_null(int m, int k, const double *A, double *E) {
         /* remove the new direction from the remaining candidates */
         for (int c = 0; c < m; c++) {
             if (used[c]) continue;
-            double d = dotn(m, Q + (size_t)total * m, W + (size_t)c * m);
+            double d = la_dotn(m, Q + (size_t)total * m, W + (size_t)c * m);
             for (int i = 0; i < m; i++) W[(size_t)c * m + i] -= d * Q[(size_t)total * m + i];
         }
         memcpy(E + (size_t)rows * m, Q + (size_t)total * m, (size_t)m * sizeof(double));
@@ -297,7 +291,7 @@ int law_annihilator(int rigid, int nc, const double *r, const double *G, const i
              * q_dd*, but J_hat's singular values no longer carry the lengths |r_i| of (13),
              * so pinv_sigma_min means the same thing for explicit and numeric E */
             for (int i = 0; i < rows; i++) {
-                double n = sqrt(dotn(nx, E + (size_t)i * nx, E + (size_t)i * nx));
+                double n = sqrt(la_dotn(nx, E + (size_t)i * nx, E + (size_t)i * nx));
                 if (n > 0.0)
                     for (int j = 0; j < nx; j++)
                         if (E[(size_t)i * nx + j] != 0.0) E[(size_t)i * nx + j] /= n;
@@ -316,211 +310,6 @@ int law_annihilator(int rigid, int nc, const double *r, const double *G, const i
             if (!mask[j]) A[i * kk + c++] = G[i * 6 + j];
     }
     return law_left_null(nx, kk, A, E);
-}
-
-/* ---- SVD and regularised inverse ---------------------------------------------------- */
-
-int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V, int warm) {
-    /* Rows of B = V^T A (m x n, row j = column j of A^T V) are orthogonalised by plane
-     * rotations; V accumulates them.  Rows are contiguous, so the inner loops vectorise. */
-    double *B = Ut;
-    if (warm > 1) { /* re-orthonormalise the columns of V (rounding drift over many steps) */
-        for (int j = 0; j < m && warm; j++) {
-            for (int pass = 0; pass < 2; pass++)
-                for (int k = 0; k < j; k++) {
-                    double d = 0.0;
-                    for (int i = 0; i < m; i++) d += V[i * m + k] * V[i * m + j];
-                    for (int i = 0; i < m; i++) V[i * m + j] -= d * V[i * m + k];
-                }
-            double nn = 0.0;
-            for (int i = 0; i < m; i++) nn += V[i * m + j] * V[i * m + j];
-            if (!(nn > 0.25) || !isfinite(nn)) { warm = 0; break; }
-            nn = 1.0 / sqrt(nn);
-            for (int i = 0; i < m; i++) V[i * m + j] *= nn;
-        }
-    }
-    if (!warm) {
-        for (int i = 0; i < m * m; i++) V[i] = 0.0;
-        for (int i = 0; i < m; i++) V[i * m + i] = 1.0;
-        memcpy(B, A, (size_t)m * n * sizeof(double));
-    } else {
-        for (int j = 0; j < m; j++) {
-            double *bj = B + (size_t)j * n;
-            for (int i = 0; i < n; i++) bj[i] = 0.0;
-            for (int k = 0; k < m; k++) {
-                const double vkj = V[k * m + j], *ak = A + (size_t)k * n;
-                for (int i = 0; i < n; i++) bj[i] += vkj * ak[i];
-            }
-        }
-    }
-    double nrm[NX];
-    for (int j = 0; j < m; j++) nrm[j] = dotn(n, B + (size_t)j * n, B + (size_t)j * n);
-    int sweep;
-    for (sweep = 1; sweep <= 40; sweep++) {
-        double offmax = 0.0; /* largest |cos| between rows met in this sweep */
-        for (int p = 0; p < m - 1; p++)
-            for (int q = p + 1; q < m; q++) {
-                double *bp = B + (size_t)p * n, *bq = B + (size_t)q * n;
-                double alpha = nrm[p], beta = nrm[q], gamma = dotn(n, bp, bq);
-                double ab = sqrt(alpha * beta);
-                if (!(fabs(gamma) > 1e-12 * ab)) continue; /* already orthogonal enough */
-                if (fabs(gamma) > offmax * ab) offmax = fabs(gamma) / ab;
-                double zeta = (beta - alpha) / (2.0 * gamma);
-                double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
-                double c = 1.0 / sqrt(1.0 + t * t), sn = c * t;
-                for (int i = 0; i < n; i++) {
-                    double x = bp[i], y = bq[i];
-                    bp[i] = c * x - sn * y;
-                    bq[i] = sn * x + c * y;
-                }
-                for (int i = 0; i < m; i++) {
-                    double vp = V[i * m + p], vq = V[i * m + q];
-                    V[i * m + p] = c * vp - sn * vq;
-                    V[i * m + q] = sn * vp + c * vq;
-                }
-                nrm[p] = alpha - t * gamma;
-                nrm[q] = beta + t * gamma;
-            }
-        /* refresh the norms (the update formula drifts) */
-        for (int j = 0; j < m; j++) nrm[j] = dotn(n, B + (size_t)j * n, B + (size_t)j * n);
-        /* Jacobi converges quadratically: after a sweep whose largest cosine was below
-         * LAW_SVD_TOL (1e-6), the remaining cosines are ~1e-12 and the next step starts
-         * from this rotation anyway; stop. */
-        if (offmax < LAW_SVD_TOL) break;
-    }
-    for (int j = 0; j < m; j++) {
-        s[j] = sqrt(nrm[j]);
-        double inv = s[j] > 0.0 ? 1.0 / s[j] : 0.0;
-        for (int i = 0; i < n; i++) B[(size_t)j * n + i] *= inv;
-    }
-    return sweep;
-}
-
-double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max) {
-    if (s <= s_tol) return 0.0;
-    if (s >= sigma_min) return 1.0 / s;
-    double r = s / sigma_min;
-    double l2 = lambda_max * lambda_max * (1.0 - r * r);
-    return s / (s * s + l2);
-}
-
-/* x = A^+ b, y = N z from the SVD in Ut, s, V (m rows); returns the rank */
-static int pinv_apply(int m, int n, const double *Ut, const double *s, const double *V,
-                      const double *b, const double *z, double sigma_min, double lambda_max,
-                      double *x, double *y, double *smax_out, double *smin_out) {
-    double smax = 0.0, smin = INFINITY;
-    for (int j = 0; j < m; j++) {
-        if (s[j] > smax) smax = s[j];
-        if (s[j] < smin) smin = s[j];
-    }
-    double tol = LAW_RANK_RTOL * smax;
-    int rank = 0;
-    for (int i = 0; i < n; i++) x[i] = 0.0;
-    if (z)
-        for (int i = 0; i < n; i++) y[i] = z[i];
-    for (int j = 0; j < m; j++) {
-        const double *uj = Ut + (size_t)j * n;
-        double acc = 0.0;
-        for (int k = 0; k < m; k++) acc += V[k * m + j] * b[k];
-        double cj = acc * law_sigma_inv(s[j], tol, sigma_min, lambda_max);
-        for (int i = 0; i < n; i++) x[i] += cj * uj[i];
-        if (s[j] > tol) {
-            rank++;
-            if (z) { /* y = z - U_r U_r^T z, against the original z (orthonormal rows) */
-                double d = dotn(n, uj, z);
-                for (int i = 0; i < n; i++) y[i] -= d * uj[i];
-            }
-        }
-    }
-    if (smax_out) *smax_out = smax;
-    if (smin_out) *smin_out = (m > 0) ? smin : 0.0;
-    return rank;
-}
-
-/* ---- joint-space inertia: tree-sparse factorization ------------------------------------ */
-
-/* M = L^T L without fill-in for a kinematic tree whose joints are numbered parents first
- * (Featherstone, Rigid Body Dynamics Algorithms, sec. 6.5): L[k][i] != 0 only for i an
- * ancestor of k.  For two 7-joint arms this is two dense 7x7 problems instead of one
- * 14x14.  Returns -1 if M is not (numerically) positive definite, -2 if the numbering is
- * not parents-first (the caller then uses the dense Cholesky). */
-/* 1 if every joint's parent is the previous joint or none (unbranched chains numbered
- * consecutively, like two 7-joint arms): the ancestors of k are then root(k) .. k-1 */
-static int tree_is_chains(int n, int *root) {
-    for (int k = 0; k < n; k++) {
-        int pa = robot_joints[k].parent;
-        if (pa < 0) root[k] = k;
-        else if (pa == k - 1) root[k] = root[k - 1];
-        else return 0;
-    }
-    return 1;
-}
-
-static int tree_ltl(int n, double *H) {
-    double dmax = 0.0;
-    int root[NQ];
-    for (int k = 0; k < n; k++) {
-        if (robot_joints[k].parent >= k) return -2;
-        if (H[k * n + k] > dmax) dmax = H[k * n + k];
-    }
-    double tol = 1e-14 * dmax;
-    if (n <= NQ && tree_is_chains(n, root)) {
-        /* the same operations as below with the ancestor walks as index ranges (each
-         * entry is updated once per k, so the order does not change any result) */
-        for (int k = n - 1; k >= 0; k--) {
-            double d = H[k * n + k];
-            if (!(d > tol) || !isfinite(d)) return -1;
-            d = sqrt(d);
-            H[k * n + k] = d;
-            double *hk = H + k * n;
-            const int r = root[k];
-            for (int i = r; i < k; i++) hk[i] /= d;
-            for (int i = r; i < k; i++) {
-                double *hi = H + i * n;
-                const double hki = hk[i];
-                for (int j = r; j <= i; j++) hi[j] -= hki * hk[j];
-            }
-        }
-        return 0;
-    }
-    for (int k = n - 1; k >= 0; k--) {
-        double d = H[k * n + k];
-        if (!(d > tol) || !isfinite(d)) return -1;
-        d = sqrt(d);
-        H[k * n + k] = d;
-        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) H[k * n + i] /= d;
-        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent)
-            for (int j = i; j >= 0; j = robot_joints[j].parent) H[i * n + j] -= H[k * n + i] * H[k * n + j];
-    }
-    return 0;
-}
-
-/* solve L^T L x = b in place (L from tree_ltl) */
-static void tree_ltl_solve(int n, const double *L, double *x) {
-    int root[NQ];
-    if (n <= NQ && tree_is_chains(n, root)) {
-        for (int k = n - 1; k >= 0; k--) {
-            const double *lk = L + k * n;
-            const double xk = (x[k] /= lk[k]);
-            for (int i = root[k]; i < k; i++) x[i] -= lk[i] * xk;
-        }
-        for (int k = 0; k < n; k++) {
-            const double *lk = L + k * n;
-            double acc = x[k];
-            for (int i = k - 1; i >= root[k]; i--) acc -= lk[i] * x[i]; /* same order as the walk */
-            x[k] = acc / lk[k];
-        }
-        return;
-    }
-    for (int k = n - 1; k >= 0; k--) {
-        x[k] /= L[k * n + k];
-        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) x[i] -= L[k * n + i] * x[k];
-    }
-    for (int k = 0; k < n; k++) {
-        double acc = x[k];
-        for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) acc -= L[k * n + i] * x[i];
-        x[k] = acc / L[k * n + k];
-    }
 }
 
 /* G^T G in closed form: per contact [[I, -S], [S, -S S (+ I for hands)]], S = mat3_skew(r_i) */
@@ -544,222 +333,6 @@ static void grasp_gram(int rigid, int nc, const double *r, double *A) {
 
 /* ---- fast path: J_hat of full row rank, well conditioned ------------------------------ */
 
-/* Extreme eigenvalues of the symmetric m x m matrix C: Householder tridiagonalisation
- * (no eigenvectors), then Laguerre iterations with a certified bracket (tri_extreme_laguerre,
- * to 1e-12 relative, typically 2-4 iterations); bisection on Sturm sequence counts to 1e-10
- * relative is the fallback.  Laguerre starts just outside last step's extremes when they
- * are still outside the spectrum (1-2 iterations), else from the Gershgorin bounds. */
-/* Number of eigenvalues of the tridiagonal (d, e) below x: sign changes of the Sturm
- * sequence p_k = det(T_k - x I) by the three-term recurrence (multiplications only, so the
- * dependent chain is short; rescaled to stay in range, signs are all that matter). */
-static int sturm_count(int m, const double *d, const double *e2, double x) {
-    int c = 0;
-    double pm = 1.0, p = d[0] - x;
-    if (p == 0.0) p = -1e-300;
-    if (p < 0.0) c++;
-    for (int i = 1; i < m; i++) {
-        double pn = (d[i] - x) * p - e2[i - 1] * pm;
-        if (pn == 0.0) pn = (p > 0.0) ? -1e-300 : 1e-300; /* a zero counts as a sign change */
-        c += (pn < 0.0) != (p < 0.0);
-        pm = p;
-        p = pn;
-        double ap = fabs(p);
-        if (ap > 1e150 || ap < 1e-150) { /* rescale both (keeps the signs) */
-            double sc = 1.0 / ap;
-            p *= sc;
-            pm *= sc;
-        }
-    }
-    return c;
-}
-
-/* the same for two shifts at once (independent chains in one loop: instruction-level
- * parallelism) */
-static void sturm_count2(int m, const double *d, const double *e2, double x0, double x1, int *c0, int *c1) {
-    int n0 = 0, n1 = 0;
-    double pm0 = 1.0, p0 = d[0] - x0, pm1 = 1.0, p1 = d[0] - x1;
-    if (p0 == 0.0) p0 = -1e-300;
-    if (p1 == 0.0) p1 = -1e-300;
-    n0 += p0 < 0.0;
-    n1 += p1 < 0.0;
-    for (int i = 1; i < m; i++) {
-        double q0 = (d[i] - x0) * p0 - e2[i - 1] * pm0;
-        double q1 = (d[i] - x1) * p1 - e2[i - 1] * pm1;
-        if (q0 == 0.0) q0 = (p0 > 0.0) ? -1e-300 : 1e-300;
-        if (q1 == 0.0) q1 = (p1 > 0.0) ? -1e-300 : 1e-300;
-        n0 += (q0 < 0.0) != (p0 < 0.0);
-        n1 += (q1 < 0.0) != (p1 < 0.0);
-        pm0 = p0; p0 = q0;
-        pm1 = p1; p1 = q1;
-        double a0 = fabs(p0), a1 = fabs(p1);
-        if (a0 > 1e150 || a0 < 1e-150) { double sc = 1.0 / a0; p0 *= sc; pm0 *= sc; }
-        if (a1 > 1e150 || a1 < 1e-150) { double sc = 1.0 / a1; p1 *= sc; pm1 *= sc; }
-    }
-    *c0 = n0;
-    *c1 = n1;
-}
-
-/* smallest and largest eigenvalues by two bisections run side by side, each to 1e-10
- * relative */
-static void bisect_extremes(int m, const double *d, const double *e2, double a0, double b0, double a1, double b1,
-                            double *lmin, double *lmax) {
-    for (int it = 0; it < 200; it++) {
-        double mid0 = 0.5 * (a0 + b0), mid1 = 0.5 * (a1 + b1);
-        int go0 = (b0 - a0 > 1e-10 * fmax(fabs(a0), fabs(b0))) && mid0 > a0 && mid0 < b0;
-        int go1 = (b1 - a1 > 1e-10 * fmax(fabs(a1), fabs(b1))) && mid1 > a1 && mid1 < b1;
-        if (!go0 && !go1) break;
-        int c0, c1;
-        if (go0 && go1) sturm_count2(m, d, e2, mid0, mid1, &c0, &c1);
-        else if (go0) c0 = sturm_count(m, d, e2, mid0), c1 = 0;
-        else c1 = sturm_count(m, d, e2, mid1), c0 = 0;
-        if (go0) { if (c0 > 0) b0 = mid0; else a0 = mid0; }
-        if (go1) { if (c1 > m - 1) b1 = mid1; else a1 = mid1; }
-    }
-    *lmin = 0.5 * (a0 + b0);
-    *lmax = 0.5 * (a1 + b1);
-}
-
-/* Laguerre's method on p(x) = det(T - x I) for the tridiagonal (d, e2 = e^2).  One pass of
- * the ratio recurrence q_i = d_i - x - e2_{i-1} / q_{i-1} (an LDL^T of T - x I) gives the
- * Sturm count (number of q_i < 0 = eigenvalues below x) and, with its first and second
- * derivatives, g = sum 1 / (x - l_i) = (ln p)' and hh = sum 1 / (x - l_i)^2 = -(ln p)''.
- * Returns the count. */
-static int tri_laguerre_eval(int m, const double *d, const double *e2, double x, double pivmin, double *g,
-                             double *hh) {
-    double q = d[0] - x, dq = -1.0, ddq = 0.0;
-    if (fabs(q) < pivmin) q = -pivmin;
-    int c = q < 0.0;
-    double iq = 1.0 / q, r1 = dq * iq;
-    double G = r1, H = r1 * r1;
-    for (int i = 1; i < m; i++) {
-        /* q_i = d_i - x - e2/q, q_i' = -1 + e2 q'/q^2, q_i'' = e2 (q''/q^2 - 2 q'^2/q^3) */
-        double t = e2[i - 1] * iq, t2 = t * iq;
-        double qn = d[i] - x - t;
-        double dqn = -1.0 + t2 * dq;
-        double ddqn = t2 * (ddq - 2.0 * dq * r1);
-        if (fabs(qn) < pivmin) qn = -pivmin;
-        c += qn < 0.0;
-        q = qn; dq = dqn; ddq = ddqn;
-        iq = 1.0 / q;
-        r1 = dq * iq;
-        G += r1;
-        H += r1 * r1 - ddq * iq;
-    }
-    *g = G;
-    *hh = H;
-    return c;
-}
-
-/* One extreme eigenvalue of the tridiagonal by Laguerre iterations from the outside
- * (side = -1: smallest, from x0 below it; +1: largest, from x0 above it).  For a
- * real-rooted polynomial Laguerre's iterates from outside the roots move monotonically
- * towards the extreme root without passing it (cubic convergence for a simple root,
- * fast for clusters too).  With u_i = 1 / |x - l_i|: the Laguerre step is a lower bound of
- * the distance to the extreme root and |g| / hh = sum u / sum u^2 an upper bound, so the
- * root is bracketed in every iteration; stop when the bracket is below rtol relative.
- * Returns 0, or -1 (x0 not outside, no convergence in 40 iterations, non-finite): the
- * caller then bisects. */
-static int tri_extreme_laguerre(int m, const double *d, const double *e2, double x0, int side, double pivmin,
-                                double rtol, double *lam) {
-    double x = x0;
-    const int want = side < 0 ? 0 : m; /* Sturm count outside the spectrum */
-    for (int it = 0; it < 40; it++) {
-        double g, hh;
-        int c = tri_laguerre_eval(m, d, e2, x, pivmin, &g, &hh);
-        if (c != want) {
-            if (it == 0) return -1;
-            *lam = x; /* rounding put x onto the root: converged */
-            return 0;
-        }
-        double ag = fabs(g);
-        if (!(ag > 0.0) || !isfinite(ag) || !isfinite(hh)) return -1;
-        double disc = (m - 1) * (m * hh - g * g);
-        double step = m / (ag + sqrt(disc > 0.0 ? disc : 0.0)); /* distance, lower bound */
-        double ub = ag / hh;                                     /* distance, upper bound */
-        if (!isfinite(step) || !(step > 0.0)) return -1;
-        double xn = x - side * step;
-        if (ub - step <= rtol * fabs(xn)) {
-            *lam = xn - side * 0.5 * (ub - step);
-            return 0;
-        }
-        x = xn;
-    }
-    return -1;
-}
-
-/* warm: NULL, or last step's {lambda_min, lambda_max} of a nearby matrix (Laguerre then
- * starts just outside them if that is still outside the spectrum, else cold) */
-static void sym_extremes(int m, const double *C, double *lmax, double *lmin, const double *warm) {
-    double A[NX * NX], d[NX], e[NX], v[NX], pv[NX];
-    memcpy(A, C, (size_t)m * m * sizeof(double));
-    /* Householder tridiagonalisation; only the lower triangle of A is kept up to date */
-    for (int k = 0; k + 2 < m; k++) {
-        double nx = 0.0;
-        for (int i = k + 1; i < m; i++) nx += A[i * m + k] * A[i * m + k];
-        nx = sqrt(nx);
-        double x0 = A[(k + 1) * m + k];
-        double alpha = (x0 > 0.0) ? -nx : nx;
-        for (int i = k + 1; i < m; i++) v[i] = A[i * m + k];
-        v[k + 1] -= alpha;
-        double nv = 0.0;
-        for (int i = k + 1; i < m; i++) nv += v[i] * v[i];
-        d[k] = A[k * m + k];
-        if (nv <= 0.0 || nx == 0.0) { e[k] = x0; continue; } /* column already reduced */
-        nv = 1.0 / sqrt(nv);
-        for (int i = k + 1; i < m; i++) v[i] *= nv;
-        e[k] = alpha;
-        /* A22 <- H A22 H = A22 - 2 v q^T - 2 q v^T, q = p - (v.p) v, p = A22 v */
-        double vp = 0.0;
-        for (int i = k + 1; i < m; i++) {
-            double acc = 0.0;
-            for (int j = k + 1; j <= i; j++) acc += A[i * m + j] * v[j];
-            for (int j = i + 1; j < m; j++) acc += A[j * m + i] * v[j];
-            pv[i] = acc;
-            vp += v[i] * acc;
-        }
-        for (int i = k + 1; i < m; i++) pv[i] -= vp * v[i];
-        for (int i = k + 1; i < m; i++) {
-            const double vi = 2.0 * v[i], pi = 2.0 * pv[i];
-            double *ai = A + i * m;
-            for (int j = k + 1; j <= i; j++) ai[j] -= vi * pv[j] + pi * v[j];
-        }
-    }
-    if (m >= 2) {
-        d[m - 2] = A[(m - 2) * m + m - 2];
-        e[m - 2] = A[(m - 1) * m + m - 2];
-    }
-    d[m - 1] = A[(m - 1) * m + m - 1];
-    /* brackets: Gershgorin bounds, and min/max of the diagonal (Rayleigh quotients) */
-    double lo = d[0], hi = d[0], dmin = d[0], dmax = d[0];
-    for (int i = 0; i < m; i++) {
-        double r = (i > 0 ? fabs(e[i - 1]) : 0.0) + (i + 1 < m ? fabs(e[i]) : 0.0);
-        lo = fmin(lo, d[i] - r);
-        hi = fmax(hi, d[i] + r);
-        dmin = fmin(dmin, d[i]);
-        dmax = fmax(dmax, d[i]);
-    }
-    double scale = fmax(fabs(lo), fabs(hi));
-    double pad = 1e-14 * scale + 1e-300, e2[NX];
-    for (int i = 0; i + 1 < m; i++) e2[i] = e[i] * e[i];
-    /* C is PSD: lambda_min in [0, min d], lambda_max in [max d, Gershgorin].  Laguerre from
-     * the outer ends (to 1e-12 relative); bisection if it refuses. */
-    double pivmin = 1e-290 + 1e-300 * scale;
-    const double x0min = fmax(lo, 0.0) - pad, x0max = hi + pad;
-    int ok_min = 0, ok_max = 0;
-    if (warm && warm[0] > 0.0 && warm[0] * (1.0 - 1e-4) > x0min)
-        ok_min = tri_extreme_laguerre(m, d, e2, warm[0] * (1.0 - 1e-4), -1, pivmin, 1e-12, lmin) == 0;
-    if (warm && warm[1] > 0.0 && warm[1] * (1.0 + 1e-4) < x0max)
-        ok_max = tri_extreme_laguerre(m, d, e2, warm[1] * (1.0 + 1e-4), +1, pivmin, 1e-12, lmax) == 0;
-    if (!ok_min) ok_min = tri_extreme_laguerre(m, d, e2, x0min, -1, pivmin, 1e-12, lmin) == 0;
-    if (!ok_max) ok_max = tri_extreme_laguerre(m, d, e2, x0max, +1, pivmin, 1e-12, lmax) == 0;
-    if (!ok_min || !ok_max) {
-        double bmin, bmax;
-        bisect_extremes(m, d, e2, fmax(lo, 0.0) - pad, dmin + pad, dmax - pad, hi + pad, &bmin, &bmax);
-        if (!ok_min) *lmin = bmin;
-        if (!ok_max) *lmax = bmax;
-    }
-}
-
 /* qdd = z + J^+ (b - J z) with J^+ = J^T (J J^T)^-1, the exact pseudoinverse and the exact
  * projector N = I - J^+ J for a J_hat of full row rank.  Used only when sigma_min >=
  * LAW_GRAM_MARGIN pinv_sigma_min (no damping would apply) and sigma_min >= LAW_GRAM_RCOND
@@ -782,7 +355,7 @@ static int gram_solve(int m, int n, LawWork *w, double sigma_min, double *qdd, d
     if (la_cholesky(m, L) != 0) return -1;
     double lmax, lmin;
     double warm[2] = {w->gram_lmin, w->gram_lmax};
-    sym_extremes(m, C, &lmax, &lmin, w->gram_rows == m ? warm : NULL);
+    eig_sym_extremes(m, C, &lmax, &lmin, w->gram_rows == m ? warm : NULL);
     w->gram_rows = 0;
     if (!(lmin > 0.0) || !(lmax > 0.0) || !isfinite(lmax)) return -1;
     w->gram_lmin = lmin;
@@ -998,7 +571,7 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
         if (warm && (++w->svd_count & 255) == 0) warm = 2; /* re-orthonormalise V now and then */
         w->svd_sweeps = law_svd_rows(rows, NQ, w->Jhat, w->Ut, w->s, w->V, warm);
         w->svd_rows = rows;
-        out->jhat_rank = pinv_apply(rows, NQ, w->Ut, w->s, w->V, w->bhat, w->qdd_ns,
+        out->jhat_rank = law_pinv_apply(rows, NQ, w->Ut, w->s, w->V, w->bhat, w->qdd_ns,
                                     P->pinv_sigma_min, P->pinv_lambda_max, out->qdd_cmd, out->tau, &smax, &smin);
         for (int i = 0; i < NQ; i++) out->qdd_cmd[i] += out->tau[i]; /* tau held N qdd_ns */
     }
@@ -1008,21 +581,8 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
 
     /* tau = M qdd* + c - tau_f   (20), optional clipping */
     {
-        /* M[i][j] != 0 only for i, j ancestor / descendant of each other (the tree sparsity
-         * tree_ltl relies on too): row i lives in [first ancestor, last descendant] */
-        int mlo[NQ], mhi[NQ], parents_first = 1;
-        for (int i = 0; i < NQ; i++) {
-            int pa = robot_joints[i].parent;
-            if (pa >= i) parents_first = 0;
-            mlo[i] = (pa >= 0 && pa < i) ? mlo[pa] : i; /* root of i's tree: its smallest index */
-            mhi[i] = i + 1;
-        }
-        for (int i = NQ - 1; i >= 0; i--) {
-            int pa = robot_joints[i].parent;
-            if (pa >= 0 && pa < i && mhi[i] > mhi[pa]) mhi[pa] = mhi[i]; /* last descendant + 1 */
-        }
-        if (!parents_first)
-            for (int i = 0; i < NQ; i++) { mlo[i] = 0; mhi[i] = NQ; }
+        int mlo[NQ], mhi[NQ];
+        tree_row_spans(NQ, mlo, mhi); /* M's row spans: skipped entries are exact zeros */
         for (int i = 0; i < NQ; i++) {
             const double *mi = in->M + (size_t)i * NQ;
             double acc = 0.0;
@@ -1043,28 +603,4 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
         !all_finite(6, out->F_est) || !all_finite(6, out->dy))
         return LAW_ERR_NONFINITE;
     return LAW_OK;
-}
-
-/* ---- test helpers ------------------------------------------------------------------- */
-
-int law_test_annihilator(int task, const int *task_mask, int method, const double *r,
-                         double *E, double *G, int *is_explicit) {
-    int mask[6];
-    if (law_selection(task, task_mask, mask) < 1) return -1;
-    law_grasp_matrix(ROBOT_RIGID_CONTACTS, NC, r, G);
-    return law_annihilator(ROBOT_RIGID_CONTACTS, NC, r, G, mask, method, E, is_explicit);
-}
-
-int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
-                  double sigma_min, double lambda_max, double *x, double *y, double *s) {
-    double Ut[NQ * NX], V[NX * NX];
-    if (m > NX || n > NQ || m < 1) return -1;
-    law_svd_rows(m, n, A, Ut, s, V, 0);
-    return pinv_apply(m, n, Ut, s, V, b, z, sigma_min, lambda_max, x, y, NULL, NULL);
-}
-
-int law_test_extremes(int m, const double *C, const double *warm, double *lmin, double *lmax) {
-    if (m < 1 || m > NX) return -1;
-    sym_extremes(m, C, lmax, lmin, warm);
-    return 0;
 }

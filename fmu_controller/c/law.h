@@ -169,6 +169,12 @@ int law_left_null(int m, int k, const double *A, double *E);
 int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V, int warm);
 /* Regularised inverse of one singular value (see the header comment). */
 double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max);
+/* x = J^+ b (regularised, law_sigma_inv) and y = N z (z may be NULL: y untouched) from the
+ * SVD in Ut, s, V of an m x n matrix (law_svd_rows); *smax_out, *smin_out (may be NULL)
+ * get the extreme singular values.  Returns the numerical rank (s > LAW_RANK_RTOL s_max). */
+int law_pinv_apply(int m, int n, const double *Ut, const double *s, const double *V,
+                   const double *b, const double *z, double sigma_min, double lambda_max,
+                   double *x, double *y, double *smax_out, double *smin_out);
 
 /* Frame of the point contacts pc (nc x 3, world), the carrier of the object orientation for
  * fingers (docs/architecture.md "Object frame"); reads only pc[0 .. 3 min(nc, 3) - 1]:
@@ -198,18 +204,5 @@ void law_object_pose(int rigid, int nc, const double *Rc, const double *pc,
  * Fills out (all outputs) and w (scratch).  Returns LAW_OK or an error code; on error out
  * may be partially written (the caller keeps its own copy of the previous outputs). */
 int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out);
-
-/* ---- test helpers (plain arrays, sizes from robot_data.h) ----------------------------- */
-/* E and G for contact vectors r (nc x 3); returns rows of E. */
-int law_test_annihilator(int task, const int *task_mask, int method, const double *r,
-                         double *E, double *G, int *is_explicit);
-/* Regularised solve x = A^+ b (A m x n, m <= n, m <= ROBOT_NX, n <= ROBOT_NQ) plus the
- * projection y = N z; returns the numerical rank, writes s (m). */
-int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
-                  double sigma_min, double lambda_max, double *x, double *y, double *s);
-/* Extreme eigenvalues of a symmetric PSD m x m matrix C (m <= ROBOT_NX) as the Gram path
- * computes them (Householder + Laguerre, bisection fallback), optionally warm-started from
- * warm = {lambda_min, lambda_max} of a nearby matrix (NULL: cold); returns 0, -1 for bad m. */
-int law_test_extremes(int m, const double *C, const double *warm, double *lmin, double *lmax);
 
 #endif

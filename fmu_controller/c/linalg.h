@@ -6,6 +6,14 @@
 
 #define LA_MAXDIM 48 /* largest matrix dimension any routine accepts */
 
+/* a . b, length n, summed in index order (one chain: bitwise reproducible; linalg.c has
+ * its own four-chain dot for the SVD) */
+static inline double la_dotn(int n, const double *a, const double *b) {
+    double s = 0.0;
+    for (int i = 0; i < n; i++) s += a[i] * b[i];
+    return s;
+}
+
 /* C (m x n) = A (m x k) * B (k x n) */
 void la_matmul(int m, int k, int n, const double *A, const double *B, double *C);
 /* C (m x n) = A^T * B, A is k x m, B is k x n */
