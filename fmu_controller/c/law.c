@@ -379,7 +379,9 @@ static int gram_solve(int m, int n, LawWork *w, double sigma_min, double *qdd, d
     return 0;
 }
 
-/* ---- the law ------------------------------------------------------------------------ */
+/* ---- the law, step by step ---------------------------------------------------------
+ * Equation numbers are those of the paper (/work/shared/paper.txt); "DESIGN" is
+ * /work/shared/DESIGN.md sec. 3 (conventions of the control law). */
 
 static int all_finite(int n, const double *x) {
     for (int i = 0; i < n; i++)
@@ -387,32 +389,24 @@ static int all_finite(int n, const double *x) {
     return 1;
 }
 
-int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out) {
-    const int rigid = ROBOT_RIGID_CONTACTS, cr = ROBOT_CROWS;
-    int mask[6];
-    int p = law_selection(P->task, P->task_mask, mask);
-    if (p < 1) return LAW_ERR_TASK;
-
-    /* object pose estimate, r_i */
-    law_object_pose(rigid, NC, in->Rc, in->pc, in->offset_p, in->offset_R, w->R_O, w->p_O);
-    for (int i = 0; i < NC; i++)
-        for (int k = 0; k < 3; k++) w->r[i][k] = in->pc[3 * i + k] - w->p_O[k];
-    law_grasp_matrix(rigid, NC, &w->r[0][0], w->G);
-
-    /* y_dot = G^+ J q_dot = (G^T G)^-1 G^T x_dot   (19) */
-    /* column span of each row of J (the contact Jacobians of a tree are zero outside the
-     * contact's ancestors: for two arms, one arm's columns); products below skip the
-     * zeros outside, which leaves every sum bitwise unchanged */
-    int jlo[NX], jhi[NX];
+/* Column span [lo, hi) of each row of J: the contact Jacobians of a tree are zero outside
+ * the contact's ancestors (for two arms, one arm's columns); the products of the law skip
+ * the zeros outside, which leaves every sum bitwise unchanged. */
+static void jacobian_spans(const double *J, int jlo[NX], int jhi[NX]) {
     for (int k = 0; k < NX; k++) {
-        const double *jk = in->J + (size_t)k * NQ;
+        const double *jk = J + (size_t)k * NQ;
         int lo = 0, hi = NQ;
         while (lo < NQ && jk[lo] == 0.0) lo++;
         while (hi > lo && jk[hi - 1] == 0.0) hi--;
         jlo[k] = lo;
         jhi[k] = hi;
     }
-    double xd[NX], GtG[36], yd[6];
+}
+
+/* Object twist y_dot = G^+ J q_dot = (G^T G)^-1 G^T x_dot   (19); x_dot = J q_dot (5) */
+static int object_twist(int rigid, const LawInput *in, const LawWork *w, const int *jlo, const int *jhi,
+                        double yd[6]) {
+    double xd[NX], GtG[36];
     for (int k = 0; k < NX; k++) {
         const double *jk = in->J + (size_t)k * NQ;
         double acc = 0.0;
@@ -423,115 +417,131 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     la_matvec_t(NX, 6, w->G, xd, yd);
     if (la_cholesky(6, GtG) != 0) return LAW_ERR_GRASP;
     la_cholesky_solve(6, GtG, yd);
-    memcpy(out->yd_est, yd, sizeof yd);
+    return LAW_OK;
+}
 
-    /* pose output and error */
+/* Pose output (position, xyz Euler angles) and pose error dy: position difference and the
+ * rotation vector of R R*^T (sec. II, DESIGN) */
+static void pose_error(const LawInput *in, const LawWork *w, LawOutput *out) {
+    double Rref[9], Rerr[9];
     memcpy(out->y_est, w->p_O, 3 * sizeof(double));
     mat3_R_to_euler_xyz(w->R_O, out->y_est + 3);
-    {
-        double Rref[9], Rerr[9];
-        mat3_euler_xyz_to_R(in->y_ref + 3, Rref);
-        mat3_mult(w->R_O, Rref, Rerr);
-        for (int k = 0; k < 3; k++) out->dy[k] = w->p_O[k] - in->y_ref[k];
-        mat3_rotvec(Rerr, out->dy + 3);
-    }
+    mat3_euler_xyz_to_R(in->y_ref + 3, Rref);
+    mat3_mult(w->R_O, Rref, Rerr);
+    for (int k = 0; k < 3; k++) out->dy[k] = w->p_O[k] - in->y_ref[k];
+    mat3_rotvec(Rerr, out->dy + 3);
+}
 
-    /* wrench estimate F = -G^T f - m g_hat   (18) */
-    la_matvec_t(NX, 6, w->G, in->f, out->F_est);
-    for (int k = 0; k < 6; k++) out->F_est[k] = -out->F_est[k];
+/* External wrench estimate F = -G^T f - m g_hat   (18), g_hat the object weight with its
+ * moment about O (DESIGN: f is what the contacts apply ON the object) */
+static void wrench_estimate(const LawParams *P, const LawInput *in, const LawWork *w, double F[6]) {
+    la_matvec_t(NX, 6, w->G, in->f, F);
+    for (int k = 0; k < 6; k++) F[k] = -F[k];
     if (P->use_object_weight) {
         double rG[3], rxg[3];
         mat3_vec(w->R_O, P->object_com, rG);
         vec3_cross(rG, P->gravity, rxg);
         for (int k = 0; k < 3; k++) {
-            out->F_est[k] -= P->object_mass * P->gravity[k];
-            out->F_est[3 + k] -= P->object_mass * rxg[k];
+            F[k] -= P->object_mass * P->gravity[k];
+            F[3 + k] -= P->object_mass * rxg[k];
         }
     }
+}
 
-    /* internal-force servo (15) and h */
+/* Internal-force servo (15) (sec. V, DESIGN: f_ij = (f_i - f_j) . u_ij, a_rel_i =
+ * (kP e_ij + kI int e_ij) u_ij and its partner the opposite), then the rows of h in (4):
+ * linear w x (w x r_i) + a_rel_i (v_rel = 0), angular alpha_rel_i = 0 (law.h) */
+static void internal_forces_and_h(const LawParams *P, const LawInput *in, const double yd[6], LawWork *w,
+                                  LawOutput *out) {
+    const int rigid = ROBOT_RIGID_CONTACTS, cr = ROBOT_CROWS;
     double arel[NC][3];
     memset(arel, 0, sizeof arel);
-    {
-        int pr = 0;
-        for (int i = 0; i < NC; i++)
-            for (int j = i + 1; j < NC; j++, pr++) {
-                double u[3];
-                for (int k = 0; k < 3; k++) u[k] = in->pc[3 * j + k] - in->pc[3 * i + k];
-                double nu = sqrt(vec3_dot(u, u));
-                if (nu > 0.0)
-                    for (int k = 0; k < 3; k++) u[k] /= nu;
-                double fij = 0.0;
-                for (int k = 0; k < 3; k++) fij += (in->f[cr * i + k] - in->f[cr * j + k]) * u[k];
-                double e = in->f_int_ref[pr] - fij;
-                double a = P->kP * e + P->kI * in->f_int_integral[pr];
-                for (int k = 0; k < 3; k++) { arel[i][k] += a * u[k]; arel[j][k] -= a * u[k]; }
-                out->f_int[pr] = fij;
-                out->e_int[pr] = e;
-            }
-    }
-    {
-        const double *om = yd + 3;
-        for (int i = 0; i < NC; i++) {
-            double wr[3], wwr[3];
-            vec3_cross(om, w->r[i], wr);
-            vec3_cross(om, wr, wwr);
-            for (int k = 0; k < 3; k++) w->h[cr * i + k] = wwr[k] + arel[i][k];
-            if (rigid)
-                for (int k = 0; k < 3; k++) w->h[cr * i + 3 + k] = 0.0; /* alpha_rel = 0 */
+    int pr = 0;
+    for (int i = 0; i < NC; i++)
+        for (int j = i + 1; j < NC; j++, pr++) {
+            double u[3];
+            for (int k = 0; k < 3; k++) u[k] = in->pc[3 * j + k] - in->pc[3 * i + k];
+            double nu = sqrt(vec3_dot(u, u));
+            if (nu > 0.0)
+                for (int k = 0; k < 3; k++) u[k] /= nu;
+            double fij = 0.0;
+            for (int k = 0; k < 3; k++) fij += (in->f[cr * i + k] - in->f[cr * j + k]) * u[k];
+            double e = in->f_int_ref[pr] - fij;
+            double a = P->kP * e + P->kI * in->f_int_integral[pr];
+            for (int k = 0; k < 3; k++) { arel[i][k] += a * u[k]; arel[j][k] -= a * u[k]; }
+            out->f_int[pr] = fij;
+            out->e_int[pr] = e;
         }
+    const double *om = yd + 3;
+    for (int i = 0; i < NC; i++) {
+        double wr[3], wwr[3];
+        vec3_cross(om, w->r[i], wr);
+        vec3_cross(om, wr, wwr);
+        for (int k = 0; k < 3; k++) w->h[cr * i + k] = wwr[k] + arel[i][k];
+        if (rigid)
+            for (int k = 0; k < 3; k++) w->h[cr * i + 3 + k] = 0.0; /* alpha_rel = 0 */
     }
+}
 
-    /* y_dd* = Mo^-1 (F - F* - Bo y_dot - Ko dy)   (22) */
-    {
-        double rhs[6];
-        const double *L = w->Mo_L;
-        if (!w->Mo_ok || memcmp(w->Mo_key, P->Mo, sizeof w->Mo_key) != 0) {
-            w->Mo_ok = 0;
-            memcpy(w->Mo_L, P->Mo, sizeof w->Mo_L);
-            if (la_cholesky(6, w->Mo_L) != 0) return LAW_ERR_MO;
-            memcpy(w->Mo_key, P->Mo, sizeof w->Mo_key);
-            w->Mo_ok = 1;
-        }
-        for (int a = 0; a < 6; a++) {
-            double acc = out->F_est[a] - in->F_ref[a];
-            for (int b = 0; b < 6; b++) acc -= P->Bo[6 * a + b] * yd[b] + P->Ko[6 * a + b] * out->dy[b];
-            rhs[a] = acc;
-        }
-        la_cholesky_solve(6, L, rhs);
-        memcpy(w->ydd_cmd, rhs, sizeof rhs);
+/* Commanded object acceleration y_dd* = Mo^-1 (F - F* - Bo y_dot - Ko dy)   (22), the
+ * object impedance (1); the Cholesky factor of Mo is cached while Mo is unchanged */
+static int object_command(const LawParams *P, const LawInput *in, const double yd[6], const LawOutput *out,
+                          LawWork *w) {
+    double rhs[6];
+    if (!w->Mo_ok || memcmp(w->Mo_key, P->Mo, sizeof w->Mo_key) != 0) {
+        w->Mo_ok = 0;
+        memcpy(w->Mo_L, P->Mo, sizeof w->Mo_L);
+        if (la_cholesky(6, w->Mo_L) != 0) return LAW_ERR_MO;
+        memcpy(w->Mo_key, P->Mo, sizeof w->Mo_key);
+        w->Mo_ok = 1;
     }
-
-    /* E, J_hat, b_hat = E (G S+S y_dd* + h - J_dot q_dot)   (10), (21) */
-    int rows = law_annihilator(rigid, NC, &w->r[0][0], w->G, mask, P->E_method, w->E, &out->E_explicit);
-    if (rows < 1) return LAW_ERR_GRASP;
-    {
-        double ys[6], t[NX];
-        for (int k = 0; k < 6; k++) ys[k] = mask[k] ? w->ydd_cmd[k] : 0.0;
-        la_matvec(NX, 6, w->G, ys, t);
-        for (int i = 0; i < NX; i++) t[i] += w->h[i] - in->Jdqd[i];
-        la_matvec(rows, NX, w->E, t, w->bhat);
-        /* J_hat = E J, skipping the zeros of E (the explicit forms are sparse) */
-        memset(w->Jhat, 0, sizeof(double) * (size_t)rows * NQ);
-        for (int i = 0; i < rows; i++) {
-            double *ji = w->Jhat + (size_t)i * NQ;
-            int lo = NQ, hi = 0;
-            for (int k = 0; k < NX; k++) {
-                double e = w->E[i * NX + k];
-                if (e == 0.0 || jlo[k] >= jhi[k]) continue;
-                const double *jk = in->J + (size_t)k * NQ;
-                for (int j = jlo[k]; j < jhi[k]; j++) ji[j] += e * jk[j];
-                if (jlo[k] < lo) lo = jlo[k];
-                if (jhi[k] > hi) hi = jhi[k];
-            }
-            if (lo >= hi) lo = hi = 0;
-            w->jhat_lo[i] = lo;
-            w->jhat_hi[i] = hi;
-        }
+    for (int a = 0; a < 6; a++) {
+        double acc = out->F_est[a] - in->F_ref[a];
+        for (int b = 0; b < 6; b++) acc -= P->Bo[6 * a + b] * yd[b] + P->Ko[6 * a + b] * out->dy[b];
+        rhs[a] = acc;
     }
+    la_cholesky_solve(6, w->Mo_L, rhs);
+    memcpy(w->ydd_cmd, rhs, sizeof rhs);
+    return LAW_OK;
+}
 
-    /* tau_f = -J^T f   (17);  qdd_ns* = Mj^-1 (tau_f - Bj qd - Kj (q - q_ref))   (22) */
-    double tauf[NQ];
+/* Closed-chain constraint on the robot: with E G S_perp = 0 (8), (5) and (6) give
+ * J_hat q_dd = b_hat with J_hat = E J and b_hat = E (G S+ S y_dd* + h - J_dot q_dot)
+ * (9)-(11); S+ S = diag(mask) (law.h).  Returns the rows of E (< 1: no annihilator). */
+static int closed_chain(const LawParams *P, const int mask[6], const LawInput *in, const int *jlo, const int *jhi,
+                        LawWork *w, int *E_explicit) {
+    double ys[6], t[NX];
+    const int rows = law_annihilator(ROBOT_RIGID_CONTACTS, NC, &w->r[0][0], w->G, mask, P->E_method, w->E,
+                                     E_explicit);
+    if (rows < 1) return rows;
+    for (int k = 0; k < 6; k++) ys[k] = mask[k] ? w->ydd_cmd[k] : 0.0;
+    la_matvec(NX, 6, w->G, ys, t);
+    for (int i = 0; i < NX; i++) t[i] += w->h[i] - in->Jdqd[i];
+    la_matvec(rows, NX, w->E, t, w->bhat);
+    /* J_hat = E J, skipping the zeros of E (the explicit forms are sparse) */
+    memset(w->Jhat, 0, sizeof(double) * (size_t)rows * NQ);
+    for (int i = 0; i < rows; i++) {
+        double *ji = w->Jhat + (size_t)i * NQ;
+        int lo = NQ, hi = 0;
+        for (int k = 0; k < NX; k++) {
+            double e = w->E[i * NX + k];
+            if (e == 0.0 || jlo[k] >= jhi[k]) continue;
+            const double *jk = in->J + (size_t)k * NQ;
+            for (int j = jlo[k]; j < jhi[k]; j++) ji[j] += e * jk[j];
+            if (jlo[k] < lo) lo = jlo[k];
+            if (jhi[k] > hi) hi = jhi[k];
+        }
+        if (lo >= hi) lo = hi = 0;
+        w->jhat_lo[i] = lo;
+        w->jhat_hi[i] = hi;
+    }
+    return rows;
+}
+
+/* tau_f = -J^T f   (17);  joint impedance q_dd_ns* = Mj^-1 (tau_f - Bj q_dot - Kj dq)   (22),
+ * the joint impedance (2); Mj = M (tree factorisation) or diag(Mj_diag) */
+static int joint_command(const LawParams *P, const LawInput *in, const int *jlo, const int *jhi, double tauf[NQ],
+                         LawWork *w) {
     for (int j = 0; j < NQ; j++) tauf[j] = 0.0;
     for (int k = 0; k < NX; k++) {
         const double *jk = in->J + (size_t)k * NQ;
@@ -545,22 +555,26 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     }
     if (P->Mj_mode == 1) {
         for (int i = 0; i < NQ; i++) w->qdd_ns[i] /= P->Mj_diag[i];
-    } else {
-        double L[NQ * NQ];
-        memcpy(L, in->M, sizeof L);
-        int rc = tree_ltl(NQ, L);
-        if (rc == -2) { /* joints not numbered parents-first: dense Cholesky */
-            memcpy(L, in->M, sizeof L);
-            if (la_cholesky(NQ, L) != 0) return LAW_ERR_M;
-            la_cholesky_solve(NQ, L, w->qdd_ns);
-        } else if (rc != 0) {
-            return LAW_ERR_M;
-        } else {
-            tree_ltl_solve(NQ, L, w->qdd_ns);
-        }
+        return LAW_OK;
     }
+    double L[NQ * NQ];
+    memcpy(L, in->M, sizeof L);
+    int rc = tree_ltl(NQ, L);
+    if (rc == -2) { /* joints not numbered parents-first: dense Cholesky */
+        memcpy(L, in->M, sizeof L);
+        if (la_cholesky(NQ, L) != 0) return LAW_ERR_M;
+        la_cholesky_solve(NQ, L, w->qdd_ns);
+    } else if (rc != 0) {
+        return LAW_ERR_M;
+    } else {
+        tree_ltl_solve(NQ, L, w->qdd_ns);
+    }
+    return LAW_OK;
+}
 
-    /* q_dd* = J_hat^+ b_hat + N q_dd_ns*   (21): Gram path when well conditioned, else SVD */
+/* q_dd* = J_hat^+ b_hat + N q_dd_ns*   (21): the Gram path when J_hat is well conditioned,
+ * else the regularised SVD (law.h); fills the J_hat diagnostics */
+static void joint_acceleration(const LawParams *P, int rows, LawWork *w, LawOutput *out) {
     double smax = 0.0, smin = 0.0;
     w->path = 0;
     if (gram_solve(rows, NQ, w, P->pinv_sigma_min, out->qdd_cmd, &smax, &smin) == 0) {
@@ -571,24 +585,25 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
         if (warm && (++w->svd_count & 255) == 0) warm = 2; /* re-orthonormalise V now and then */
         w->svd_sweeps = law_svd_rows(rows, NQ, w->Jhat, w->Ut, w->s, w->V, warm);
         w->svd_rows = rows;
-        out->jhat_rank = law_pinv_apply(rows, NQ, w->Ut, w->s, w->V, w->bhat, w->qdd_ns,
-                                    P->pinv_sigma_min, P->pinv_lambda_max, out->qdd_cmd, out->tau, &smax, &smin);
+        out->jhat_rank = law_pinv_apply(rows, NQ, w->Ut, w->s, w->V, w->bhat, w->qdd_ns, P->pinv_sigma_min,
+                                        P->pinv_lambda_max, out->qdd_cmd, out->tau, &smax, &smin);
         for (int i = 0; i < NQ; i++) out->qdd_cmd[i] += out->tau[i]; /* tau held N qdd_ns */
     }
     out->jhat_rows = rows;
     out->jhat_sigma_min = smin;
     out->jhat_cond = (smin > 0.0) ? smax / smin : INFINITY;
+}
 
-    /* tau = M qdd* + c - tau_f   (20), optional clipping */
-    {
-        int mlo[NQ], mhi[NQ];
-        tree_row_spans(NQ, mlo, mhi); /* M's row spans: skipped entries are exact zeros */
-        for (int i = 0; i < NQ; i++) {
-            const double *mi = in->M + (size_t)i * NQ;
-            double acc = 0.0;
-            for (int j = mlo[i]; j < mhi[i]; j++) acc += mi[j] * out->qdd_cmd[j];
-            out->tau[i] = acc;
-        }
+/* Inverse dynamics tau = M q_dd* + c - tau_f   (20) (from (16)), then the optional
+ * clipping |tau_i| <= tau_max_i */
+static void inverse_dynamics(const LawParams *P, const LawInput *in, const double tauf[NQ], LawOutput *out) {
+    int mlo[NQ], mhi[NQ];
+    tree_row_spans(NQ, mlo, mhi); /* M's row spans: skipped entries are exact zeros */
+    for (int i = 0; i < NQ; i++) {
+        const double *mi = in->M + (size_t)i * NQ;
+        double acc = 0.0;
+        for (int j = mlo[i]; j < mhi[i]; j++) acc += mi[j] * out->qdd_cmd[j];
+        out->tau[i] = acc;
     }
     out->clipped = 0;
     for (int i = 0; i < NQ; i++) {
@@ -599,6 +614,36 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
             out->clipped++;
         }
     }
+}
+
+int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out) {
+    const int rigid = ROBOT_RIGID_CONTACTS;
+    int mask[6], jlo[NX], jhi[NX], rc;
+    double tauf[NQ];
+
+    /* selection S of the object task (6), as a mask of rows of I6 (law.h) */
+    if (law_selection(P->task, P->task_mask, mask) < 1) return LAW_ERR_TASK;
+
+    /* object pose from the contacts (architecture.md "Object frame"), r_i = p_i - p_O and
+     * the grasp matrix G of (4) (DESIGN: rows [I, -skew(r_i)], [0, I]) */
+    law_object_pose(rigid, NC, in->Rc, in->pc, in->offset_p, in->offset_R, w->R_O, w->p_O);
+    for (int i = 0; i < NC; i++)
+        for (int k = 0; k < 3; k++) w->r[i][k] = in->pc[3 * i + k] - w->p_O[k];
+    law_grasp_matrix(rigid, NC, &w->r[0][0], w->G);
+
+    jacobian_spans(in->J, jlo, jhi);
+    if ((rc = object_twist(rigid, in, w, jlo, jhi, out->yd_est)) != LAW_OK) return rc; /* (19) */
+    pose_error(in, w, out);                                                              /* dy  */
+    wrench_estimate(P, in, w, out->F_est);                                               /* (18) */
+    internal_forces_and_h(P, in, out->yd_est, w, out);                                   /* (15), h */
+    if ((rc = object_command(P, in, out->yd_est, out, w)) != LAW_OK) return rc;          /* (22) y_dd* */
+
+    const int rows = closed_chain(P, mask, in, jlo, jhi, w, &out->E_explicit);           /* (8)-(11) */
+    if (rows < 1) return LAW_ERR_GRASP;
+    if ((rc = joint_command(P, in, jlo, jhi, tauf, w)) != LAW_OK) return rc;             /* (17), (22) */
+    joint_acceleration(P, rows, w, out);                                                 /* (21) */
+    inverse_dynamics(P, in, tauf, out);                                                  /* (20) */
+
     if (!all_finite(NQ, out->tau) || !all_finite(NQ, out->qdd_cmd) || !all_finite(6, out->yd_est) ||
         !all_finite(6, out->F_est) || !all_finite(6, out->dy))
         return LAW_ERR_NONFINITE;

@@ -2,6 +2,12 @@
  * closed-chain transformation (10)-(11), estimation (18)-(19), internal-force servo (15),
  * commands (21)-(22) and inverse dynamics (20).
  *
+ * Files: law.c (object frame, selection, G, E, law_step step by step along the paper's
+ * equations), law_pinv.c (SVD and regularised inverse, declared here), eig_extremes.[ch]
+ * (extreme eigenvalues of J_hat J_hat^T for the fast path), tree_ltl.[ch] (M = L^T L over
+ * the tree), mat3.[ch] (3x3 and rotations), test_hooks.[ch] (entry points for the ctypes
+ * tests, compiled into the tests' core library only).
+ *
  * Everything here is a pure function of its arguments; scratch memory is the caller's
  * LawWork (no heap use).  Sizes are bounded at compile time by robot_data.h
  * (ROBOT_NQ, ROBOT_NX, ROBOT_NC).  Matrices are row-major.  Conventions: DESIGN.md sec. 3.
