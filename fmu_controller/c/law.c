@@ -559,7 +559,7 @@ static int joint_command(const LawParams *P, const LawInput *in, const int *jlo,
     }
     double L[NQ * NQ];
     memcpy(L, in->M, sizeof L);
-    int rc = tree_ltl(NQ, L);
+    int rc = tree_ltl(&w->tree, L);
     if (rc == -2) { /* joints not numbered parents-first: dense Cholesky */
         memcpy(L, in->M, sizeof L);
         if (la_cholesky(NQ, L) != 0) return LAW_ERR_M;
@@ -567,7 +567,7 @@ static int joint_command(const LawParams *P, const LawInput *in, const int *jlo,
     } else if (rc != 0) {
         return LAW_ERR_M;
     } else {
-        tree_ltl_solve(NQ, L, w->qdd_ns);
+        tree_ltl_solve(&w->tree, L, w->qdd_ns);
     }
     return LAW_OK;
 }
@@ -596,9 +596,9 @@ static void joint_acceleration(const LawParams *P, int rows, LawWork *w, LawOutp
 
 /* Inverse dynamics tau = M q_dd* + c - tau_f   (20) (from (16)), then the optional
  * clipping |tau_i| <= tau_max_i */
-static void inverse_dynamics(const LawParams *P, const LawInput *in, const double tauf[NQ], LawOutput *out) {
-    int mlo[NQ], mhi[NQ];
-    tree_row_spans(NQ, mlo, mhi); /* M's row spans: skipped entries are exact zeros */
+static void inverse_dynamics(const LawParams *P, const LawInput *in, const TreeInfo *tree, const double tauf[NQ],
+                             LawOutput *out) {
+    const int *mlo = tree->lo, *mhi = tree->hi; /* M's row spans: skipped entries are exact zeros */
     for (int i = 0; i < NQ; i++) {
         const double *mi = in->M + (size_t)i * NQ;
         double acc = 0.0;
@@ -621,6 +621,10 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     int mask[6], jlo[NX], jhi[NX], rc;
     double tauf[NQ];
 
+    if (!w->tree_ok) { /* the tree never changes: analysed once per instance */
+        tree_info_init(&w->tree);
+        w->tree_ok = 1;
+    }
     /* selection S of the object task (6), as a mask of rows of I6 (law.h) */
     if (law_selection(P->task, P->task_mask, mask) < 1) return LAW_ERR_TASK;
 
@@ -642,7 +646,7 @@ int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out)
     if (rows < 1) return LAW_ERR_GRASP;
     if ((rc = joint_command(P, in, jlo, jhi, tauf, w)) != LAW_OK) return rc;             /* (17), (22) */
     joint_acceleration(P, rows, w, out);                                                 /* (21) */
-    inverse_dynamics(P, in, tauf, out);                                                  /* (20) */
+    inverse_dynamics(P, in, &w->tree, tauf, out);                                       /* (20) */
 
     if (!all_finite(NQ, out->tau) || !all_finite(NQ, out->qdd_cmd) || !all_finite(6, out->yd_est) ||
         !all_finite(6, out->F_est) || !all_finite(6, out->dy))

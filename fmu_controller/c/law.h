@@ -73,6 +73,7 @@
 #define LAW_H
 
 #include "robot_data.h"
+#include "tree_ltl.h"
 
 #define LAW_NQ ROBOT_NQ
 #define LAW_NX ROBOT_NX
@@ -154,6 +155,8 @@ typedef struct {
     int Mo_ok;                             /* Mo_L holds the factor of Mo_key              */
     double gram_lmin, gram_lmax;           /* extreme eigenvalues of J_hat J_hat^T, last Gram step */
     int gram_rows;                         /* rows of that warm start (0: none)           */
+    TreeInfo tree;                         /* the kinematic tree for M (tree_ltl.h)       */
+    int tree_ok;                           /* tree is filled (LawWork starts zeroed)      */
 } LawWork;
 
 /* ---- building blocks (all pure) ----------------------------------------------------- */
@@ -207,7 +210,8 @@ void law_object_pose(int rigid, int nc, const double *Rc, const double *pc,
                      const double *offset_p, const double *offset_R, double R_O[9], double p_O[3]);
 
 /* ---- the whole law for one step -------------------------------------------------------
- * Fills out (all outputs) and w (scratch).  Returns LAW_OK or an error code; on error out
+ * Fills out (all outputs) and w (scratch and warm starts; zero it before the first step
+ * of an instance).  Returns LAW_OK or an error code; on error out
  * may be partially written (the caller keeps its own copy of the previous outputs). */
 int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out);
 

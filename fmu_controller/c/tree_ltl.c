@@ -1,32 +1,45 @@
 /* Tree-sparse factorisation of the joint-space inertia (see tree_ltl.h). */
 #include <math.h>
 
-#include "robot_data.h"
 #include "tree_ltl.h"
 
 #define NQ ROBOT_NQ
 
-/* 1 if every joint's parent is the previous joint or none (unbranched chains numbered
- * consecutively, like two 7-joint arms): the ancestors of k are then root(k) .. k-1 */
-static int tree_is_chains(int n, int *root) {
+void tree_info_init(TreeInfo *t) {
+    const int n = NQ;
+    /* chains: every joint's parent is the previous joint or none */
+    t->chains = 1;
     for (int k = 0; k < n; k++) {
         int pa = robot_joints[k].parent;
-        if (pa < 0) root[k] = k;
-        else if (pa == k - 1) root[k] = root[k - 1];
-        else return 0;
+        if (pa < 0) t->root[k] = k;
+        else if (pa == k - 1) t->root[k] = t->root[k - 1];
+        else { t->chains = 0; t->root[k] = 0; }
     }
-    return 1;
+    t->parents_first = 1;
+    for (int i = 0; i < n; i++) {
+        int pa = robot_joints[i].parent;
+        if (pa >= i) t->parents_first = 0;
+        t->lo[i] = (pa >= 0 && pa < i) ? t->lo[pa] : i; /* root of i's tree: its smallest index */
+        t->hi[i] = i + 1;
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        int pa = robot_joints[i].parent;
+        if (pa >= 0 && pa < i && t->hi[i] > t->hi[pa]) t->hi[pa] = t->hi[i]; /* last descendant + 1 */
+    }
+    if (!t->parents_first) {
+        t->chains = 0;
+        for (int i = 0; i < n; i++) { t->lo[i] = 0; t->hi[i] = n; }
+    }
 }
 
-int tree_ltl(int n, double *H) {
+int tree_ltl(const TreeInfo *t, double *H) {
+    const int n = NQ;
     double dmax = 0.0;
-    int root[NQ];
-    for (int k = 0; k < n; k++) {
-        if (robot_joints[k].parent >= k) return -2;
+    if (!t->parents_first) return -2;
+    for (int k = 0; k < n; k++)
         if (H[k * n + k] > dmax) dmax = H[k * n + k];
-    }
     double tol = 1e-14 * dmax;
-    if (n <= NQ && tree_is_chains(n, root)) {
+    if (t->chains) {
         /* the same operations as below with the ancestor walks as index ranges (each
          * entry is updated once per k, so the order does not change any result) */
         for (int k = n - 1; k >= 0; k--) {
@@ -35,7 +48,7 @@ int tree_ltl(int n, double *H) {
             d = sqrt(d);
             H[k * n + k] = d;
             double *hk = H + k * n;
-            const int r = root[k];
+            const int r = t->root[k];
             for (int i = r; i < k; i++) hk[i] /= d;
             for (int i = r; i < k; i++) {
                 double *hi = H + i * n;
@@ -57,18 +70,18 @@ int tree_ltl(int n, double *H) {
     return 0;
 }
 
-void tree_ltl_solve(int n, const double *L, double *x) {
-    int root[NQ];
-    if (n <= NQ && tree_is_chains(n, root)) {
+void tree_ltl_solve(const TreeInfo *t, const double *L, double *x) {
+    const int n = NQ;
+    if (t->chains) {
         for (int k = n - 1; k >= 0; k--) {
             const double *lk = L + k * n;
             const double xk = (x[k] /= lk[k]);
-            for (int i = root[k]; i < k; i++) x[i] -= lk[i] * xk;
+            for (int i = t->root[k]; i < k; i++) x[i] -= lk[i] * xk;
         }
         for (int k = 0; k < n; k++) {
             const double *lk = L + k * n;
             double acc = x[k];
-            for (int i = k - 1; i >= root[k]; i--) acc -= lk[i] * x[i]; /* same order as the walk */
+            for (int i = k - 1; i >= t->root[k]; i--) acc -= lk[i] * x[i]; /* same order as the walk */
             x[k] = acc / lk[k];
         }
         return;
@@ -82,20 +95,4 @@ void tree_ltl_solve(int n, const double *L, double *x) {
         for (int i = robot_joints[k].parent; i >= 0; i = robot_joints[i].parent) acc -= L[k * n + i] * x[i];
         x[k] = acc / L[k * n + k];
     }
-}
-
-void tree_row_spans(int n, int *lo, int *hi) {
-    int parents_first = 1;
-    for (int i = 0; i < n; i++) {
-        int pa = robot_joints[i].parent;
-        if (pa >= i) parents_first = 0;
-        lo[i] = (pa >= 0 && pa < i) ? lo[pa] : i; /* root of i's tree: its smallest index */
-        hi[i] = i + 1;
-    }
-    for (int i = n - 1; i >= 0; i--) {
-        int pa = robot_joints[i].parent;
-        if (pa >= 0 && pa < i && hi[i] > hi[pa]) hi[pa] = hi[i]; /* last descendant + 1 */
-    }
-    if (!parents_first)
-        for (int i = 0; i < n; i++) { lo[i] = 0; hi[i] = n; }
 }
