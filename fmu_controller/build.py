@@ -5,10 +5,9 @@ hand-written sources in ``c/``; :func:`compile_sources` compiles a set of them i
 library and :func:`compile_library` does both (used by the FMU packaging and, without the
 FMI wrappers, by the tests, which call the C functions through ctypes).
 
-Development aid: if the environment variable ``FMU_CONTROLLER_C_OVERLAY`` names a
-directory, its ``*.c``/``*.h`` files replace those of ``c/`` with the same name (e.g. to
-build the FMI wrappers against a stub of a core file that does not exist yet).  Never set
-it for a release build.
+
+The hand-written sources come from ``c/`` unless a function is given another directory
+(``c_dir``), e.g. the tests build every FMU of a session from one snapshot of ``c/``.
 """
 from __future__ import annotations
 
@@ -22,7 +21,7 @@ from typing import Sequence
 from .codegen import write_model_vars, write_robot_data
 from .robot import RobotModel, load_robot
 
-__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
+__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
@@ -35,8 +34,6 @@ CORE_SOURCES: tuple[str, ...] = ("linalg.c", "mat3.c", "rbd.c", "eig_extremes.c"
 #: the tests when asked for (``test_hooks=True``), never into an FMU nor copied into its sources.
 TEST_SOURCES: tuple[str, ...] = ("test_hooks.c",)
 TEST_FILES: tuple[str, ...] = ("test_hooks.c", "test_hooks.h")
-#: Environment variable naming a development overlay directory of C files (see module doc).
-OVERLAY_ENV = "FMU_CONTROLLER_C_OVERLAY"
 
 
 def fmi_wrapper_sources(fmi_version: int) -> list[str]:
@@ -64,31 +61,28 @@ def fmi_include_dir(version: int) -> Path:
     return d
 
 
-def _c_files() -> dict[str, Path]:
-    files = {f.name: f for f in sorted(C_DIR.iterdir()) if f.suffix in (".c", ".h")}
-    overlay = os.environ.get(OVERLAY_ENV)
-    if overlay:
-        odir = Path(overlay)
-        if not odir.is_dir():
-            raise BuildError(f"{OVERLAY_ENV}={overlay} is not a directory")
-        files.update({f.name: f for f in sorted(odir.iterdir()) if f.suffix in (".c", ".h")})
-    return files
+def _c_files(c_dir: Path | None = None) -> dict[str, Path]:
+    d = C_DIR if c_dir is None else Path(c_dir)
+    if not d.is_dir():
+        raise BuildError(f"C source directory {d} is not a directory")
+    return {f.name: f for f in sorted(d.iterdir()) if f.suffix in (".c", ".h")}
 
 
 def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | None = None,
-                     test_hooks: bool = False) -> list[Path]:
+                     test_hooks: bool = False, c_dir: Path | None = None) -> list[Path]:
     """Copy ``c/*.c|*.h`` into ``src_dir`` and generate robot_data.* and model_vars.* there.
 
     With ``fmi_version`` 2 or 3 also generate ``fmu_info.h`` (model identifier and the
     GUID / instantiation token of the matching ``modelDescription.xml``), which the FMI
     wrapper includes.  The test-only files (:data:`TEST_FILES`) are copied only with
-    ``test_hooks``.
+    ``test_hooks``.  ``c_dir`` replaces ``c/`` as the directory of the hand-written files
+    (None: :data:`C_DIR`).
     """
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
     src_dir = Path(src_dir)
     src_dir.mkdir(parents=True, exist_ok=True)
     files = []
-    for name, f in _c_files().items():
+    for name, f in _c_files(c_dir).items():
         if name in TEST_FILES and not test_hooks:
             continue
         shutil.copy2(f, src_dir / name)
@@ -139,18 +133,19 @@ def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_ver
 
 def compile_library(robot: RobotModel | str, out_path: Path, fmi_version: int | None = None,
                     sources: Sequence[str] | None = None, extra_flags: Sequence[str] = (),
-                    test_hooks: bool = False) -> Path:
+                    test_hooks: bool = False, c_dir: Path | None = None) -> Path:
     """Build a shared library for ``robot``.
 
     ``fmi_version`` None compiles only the core (``CORE_SOURCES`` plus generated files) with
     default symbol visibility, for ctypes tests; 2 or 3 adds the FMI wrapper
     (:func:`fmi_wrapper_sources`: ``fmu_common.c`` and ``fmi2.c`` / ``fmi3.c``) and the FMI
-    headers from fmpy.  ``test_hooks`` adds :data:`TEST_SOURCES` (tests only).  The sources
-    are generated into ``<out_path stem>_src`` next to ``out_path``.
+    headers from fmpy.  ``test_hooks`` adds :data:`TEST_SOURCES` (tests only); ``c_dir`` as in
+    :func:`generate_sources`.  The sources are generated into ``<out_path stem>_src`` next
+    to ``out_path``.
     """
     out_path = Path(out_path)
     src_dir = out_path.parent / (out_path.stem + "_src")
-    generate_sources(robot, src_dir, fmi_version, test_hooks=test_hooks)
+    generate_sources(robot, src_dir, fmi_version, test_hooks=test_hooks, c_dir=c_dir)
     names = list(sources) if sources is not None else list(CORE_SOURCES)
     names += ["robot_data.c", "model_vars.c"]
     if test_hooks:

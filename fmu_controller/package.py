@@ -71,9 +71,9 @@ def _resolve(robot: RobotModel | str | Path) -> RobotModel:
                          f"({', '.join(available_robots())}) or the path of a URDF file") from exc
 
 
-def _stage(model: RobotModel, fmi_version: int, src: Path) -> tuple[str, list[str]]:
+def _stage(model: RobotModel, fmi_version: int, src: Path, c_dir: Path | None = None) -> tuple[str, list[str]]:
     """Generate ``sources/`` into ``src``; return the description and the file names to ship."""
-    generate_sources(model, src, fmi_version)
+    generate_sources(model, src, fmi_version, c_dir=c_dir)
     xml, _ = model_description(model, fmi_version)
     c_files = source_files(fmi_version)
     headers = sorted(p.name for p in src.glob("*.h"))
@@ -98,7 +98,8 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, executable: bool = Fals
     zf.writestr(info, data)
 
 
-def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | str) -> Path:
+def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | str,
+              c_dir: Path | None = None) -> Path:
     """Build ``<out_dir>/<robot>_fmi<version>.fmu`` and return its path.
 
     Parameters
@@ -109,6 +110,9 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
         2 or 3.
     out_dir
         Output directory (created if needed); an existing FMU of that name is replaced.
+    c_dir
+        Directory of the hand-written C files (default: the package's ``c/``), e.g. a
+        snapshot of it taken by the tests.
 
     Raises
     ------
@@ -126,7 +130,7 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
     folder, ext = platform_folder(fmi_version)
     with tempfile.TemporaryDirectory(prefix=f"{ident}_") as tmp:
         src = Path(tmp) / "sources"
-        xml, names = _stage(model, fmi_version, src)
+        xml, names = _stage(model, fmi_version, src, c_dir)
         lib = compile_sources(src, source_files(fmi_version), Path(tmp) / f"{ident}{ext}", fmi_version)
         tmp_fmu = Path(tmp) / f"{ident}.fmu"
         with zipfile.ZipFile(tmp_fmu, "w") as zf:

@@ -9,7 +9,6 @@ the FMU are collected in :attr:`Driver.messages`.
 from __future__ import annotations
 
 import ctypes
-import os
 import re
 import shutil
 import tempfile
@@ -24,25 +23,27 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
 
-from fmu_controller.build import OVERLAY_ENV, _c_files
+from fmu_controller.build import C_DIR
 from fmu_controller.package import available_robots, build_fmu
 from fmu_controller.robot import documented_q0, load_robot
 
 _TMP = Path(tempfile.mkdtemp(prefix="fmus_"))
 
 
-def _snapshot_c_sources() -> None:
-    """Build every FMU of the session from one snapshot of ``c/`` (through the build's
-    overlay mechanism), so that FMI 2 and FMI 3 binaries compared with each other come from
-    the same sources even while the C files are being edited."""
+def _snapshot_c_sources() -> Path:
+    """One snapshot of ``c/`` from which every FMU of the session is built (passed to
+    :func:`build_fmu` as ``c_dir``), so that FMI 2 and FMI 3 binaries compared with each
+    other come from the same sources even while the C files are being edited."""
     snap = _TMP / "c_snapshot"
     snap.mkdir()
-    for name, f in _c_files().items():
-        shutil.copy2(f, snap / name)
-    os.environ[OVERLAY_ENV] = str(snap)
+    for f in sorted(C_DIR.iterdir()):
+        if f.suffix in (".c", ".h"):
+            shutil.copy2(f, snap / f.name)
+    return snap
 
 
-_snapshot_c_sources()
+#: The session's snapshot of the C sources.
+C_SNAPSHOT = _snapshot_c_sources()
 
 #: Robots whose URDF exists (the test matrix).
 ROBOTS = available_robots()
@@ -51,7 +52,7 @@ ROBOTS = available_robots()
 @lru_cache(maxsize=None)
 def built_fmu(robot: str, fmi_version: int) -> Path:
     """Build (once per session) and return the FMU of ``robot``."""
-    return build_fmu(robot, fmi_version, _TMP / "built")
+    return build_fmu(robot, fmi_version, _TMP / "built", c_dir=C_SNAPSHOT)
 
 
 @lru_cache(maxsize=None)
