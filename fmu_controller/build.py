@@ -21,7 +21,7 @@ from typing import Sequence
 from .codegen import write_model_vars, write_robot_data
 from .robot import RobotModel, load_robot
 
-__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "generate_sources", "compile_sources", "compile_library",
+__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
@@ -34,6 +34,9 @@ CORE_SOURCES: tuple[str, ...] = ("linalg.c", "mat3.c", "rbd.c", "eig_extremes.c"
 #: the tests when asked for (``test_hooks=True``), never into an FMU nor copied into its sources.
 TEST_SOURCES: tuple[str, ...] = ("test_hooks.c",)
 TEST_FILES: tuple[str, ...] = ("test_hooks.c", "test_hooks.h")
+#: The CMake build of the core and the FMI libraries (copied next to the sources and
+#: shipped in an FMU's sources/; docs/architecture.md "Building the C code without Python").
+CMAKE_FILE = "CMakeLists.txt"
 
 
 def fmi_wrapper_sources(fmi_version: int) -> list[str]:
@@ -65,12 +68,13 @@ def _c_files(c_dir: Path | None = None) -> dict[str, Path]:
     d = C_DIR if c_dir is None else Path(c_dir)
     if not d.is_dir():
         raise BuildError(f"C source directory {d} is not a directory")
-    return {f.name: f for f in sorted(d.iterdir()) if f.suffix in (".c", ".h")}
+    return {f.name: f for f in sorted(d.iterdir()) if f.suffix in (".c", ".h") or f.name == CMAKE_FILE}
 
 
 def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | None = None,
                      test_hooks: bool = False, c_dir: Path | None = None) -> list[Path]:
-    """Copy ``c/*.c|*.h`` into ``src_dir`` and generate robot_data.* and model_vars.* there.
+    """Copy ``c/*.c|*.h`` (and ``CMakeLists.txt``) into ``src_dir``; generate robot_data.* and
+    model_vars.* there.
 
     With ``fmi_version`` 2 or 3 also generate ``fmu_info.h`` (model identifier and the
     GUID / instantiation token of the matching ``modelDescription.xml``), which the FMI

@@ -27,7 +27,7 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from .build import BuildError, compile_sources, generate_sources
+from .build import CMAKE_FILE, BuildError, compile_sources, generate_sources
 from .model_description import build_description, model_description, model_identifier, source_files
 from .robot import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
@@ -77,7 +77,7 @@ def _stage(model: RobotModel, fmi_version: int, src: Path, c_dir: Path | None = 
     xml, _ = model_description(model, fmi_version)
     c_files = source_files(fmi_version)
     headers = sorted(p.name for p in src.glob("*.h"))
-    names = [*c_files, *headers]
+    names = [*c_files, *headers, CMAKE_FILE]
     if fmi_version == 3:
         (src / "buildDescription.xml").write_text(build_description(model))
         names.append("buildDescription.xml")

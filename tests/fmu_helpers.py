@@ -23,7 +23,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
 
-from fmu_controller.build import C_DIR
+from fmu_controller.build import C_DIR, CMAKE_FILE
 from fmu_controller.package import available_robots, build_fmu
 from fmu_controller.robot import documented_q0, load_robot
 
@@ -37,7 +37,7 @@ def _snapshot_c_sources() -> Path:
     snap = _TMP / "c_snapshot"
     snap.mkdir()
     for f in sorted(C_DIR.iterdir()):
-        if f.suffix in (".c", ".h"):
+        if f.suffix in (".c", ".h") or f.name == CMAKE_FILE:
             shutil.copy2(f, snap / f.name)
     return snap
 

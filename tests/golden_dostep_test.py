@@ -32,9 +32,10 @@ CASES = {
 }
 
 
-def run_case(robot: str, version: int, case: str) -> tuple[str, dict[str, list[str]]]:
-    """Drive the FMU through the fixed sequence; return (sha256 hex, last outputs as hex)."""
-    d = Driver(robot, version, instance_name=f"golden_{case}")
+def run_case(robot: str, version: int, case: str, unzipdir: str | None = None) -> tuple[str, dict[str, list[str]]]:
+    """Drive the FMU (the session's build, or the one extracted in ``unzipdir``) through the
+    fixed sequence; return (sha256 hex, last outputs as hex)."""
+    d = Driver(robot, version, instance_name=f"golden_{case}", unzipdir=unzipdir)
     nq, nx = d.size("q"), d.size("f")
     q0 = start_pose(robot, nq)
     start = {}

@@ -1,0 +1,105 @@
+# CMake build of the controller's C core and its FMI 2 / FMI 3 shared libraries, without
+# Python (docs/architecture.md "Building the C code without Python").
+#
+# The same flags as fmu_controller/build.py (CFLAGS): -std=c99 -O2 -fPIC -Wall -Wextra
+# -Wpedantic -Werror -fvisibility=hidden (only the FMI functions are exported).
+#
+#   cmake -S <this dir> -B build -DFMI_HEADERS=<dir of fmi2Functions.h / fmi3Functions.h>
+#         [-DGENERATED_DIR=<dir>] [-DFMI_VERSIONS="2;3"]
+#         [-DCMAKE_TOOLCHAIN_FILE=<this dir>/cmake/toolchain-mingw64.cmake]
+#   cmake --build build
+#
+# GENERATED_DIR (default: this directory, i.e. an FMU's sources/ folder) holds the files
+# generated for one robot: robot_data.[ch], model_vars.[ch] and fmu_info.h (model
+# identifier and GUID / instantiation token of the matching modelDescription.xml).
+# fmu_info.h depends on the FMI version: for version V it is read from
+# GENERATED_DIR/fmiV/fmu_info.h if that exists, else from GENERATED_DIR/fmu_info.h when its
+# MODEL_IDENTIFIER ends in _fmiV (an FMU's sources/ folder has the one of its version).
+# Versions without an fmu_info.h are skipped with a message; FMI_VERSIONS restricts them.
+#
+# Targets: fmu_controller_core (static library: the law, the robot model, the instance
+# logic; no FMI dependency) and one shared library per FMI version, named after the model
+# identifier without a "lib" prefix (e.g. two_arm_humanoid_fmi2.so), ready for the FMU's
+# binaries/<platform>/ folder.
+cmake_minimum_required(VERSION 3.13)
+project(fmu_controller C)
+
+set(GENERATED_DIR "${CMAKE_CURRENT_SOURCE_DIR}" CACHE PATH
+    "directory of the generated robot_data.[ch], model_vars.[ch] and fmu_info.h")
+set(FMI_HEADERS "" CACHE PATH "directory of the FMI 2 / FMI 3 headers (e.g. fmpy's c-code)")
+set(FMI_VERSIONS "2;3" CACHE STRING "FMI versions to build (those with an fmu_info.h)")
+
+# Keep in step with fmu_controller/build.py CORE_SOURCES and fmi_wrapper_sources()
+# (tests/cmake_build_test.py checks it).
+set(CORE_SOURCES linalg.c mat3.c rbd.c eig_extremes.c tree_ltl.c law_pinv.c law.c model.c)
+set(WRAPPER_SOURCES_COMMON fmu_common.c)
+
+foreach(f robot_data.c robot_data.h model_vars.c model_vars.h)
+  if(NOT EXISTS "${GENERATED_DIR}/${f}")
+    message(FATAL_ERROR "GENERATED_DIR=${GENERATED_DIR} has no ${f}: point it at an FMU's sources/ "
+                        "folder or at the output of fmu_controller.build.generate_sources")
+  endif()
+endforeach()
+
+set(CMAKE_C_STANDARD 99)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_C_EXTENSIONS OFF)
+set(CMAKE_C_VISIBILITY_PRESET hidden)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+function(controller_flags target)
+  # -O2 last, so that it wins over a build type's optimisation flags
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror -O2)
+  if(WIN32)
+    # PE has no ELF visibility: fmu_common.h's __attribute__((visibility("hidden"))) is
+    # ignored with a warning there (exports are the FMI headers' dllexport); keep it a warning
+    target_compile_options(${target} PRIVATE -Wno-error=attributes)
+  endif()
+  if(NOT WIN32)
+    target_link_libraries(${target} PRIVATE m)
+  endif()
+endfunction()
+
+set(core_files)
+foreach(f ${CORE_SOURCES})
+  list(APPEND core_files "${CMAKE_CURRENT_SOURCE_DIR}/${f}")
+endforeach()
+list(APPEND core_files "${GENERATED_DIR}/robot_data.c" "${GENERATED_DIR}/model_vars.c")
+
+add_library(fmu_controller_core STATIC ${core_files})
+target_include_directories(fmu_controller_core PUBLIC "${GENERATED_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}")
+controller_flags(fmu_controller_core)
+
+foreach(v ${FMI_VERSIONS})
+  if(NOT v MATCHES "^[23]$")
+    message(FATAL_ERROR "FMI_VERSIONS: ${v} is not 2 or 3")
+  endif()
+  set(info "")
+  if(EXISTS "${GENERATED_DIR}/fmi${v}/fmu_info.h")
+    set(info_dir "${GENERATED_DIR}/fmi${v}")
+  elseif(EXISTS "${GENERATED_DIR}/fmu_info.h")
+    set(info_dir "${GENERATED_DIR}")
+  else()
+    set(info_dir "")
+  endif()
+  if(info_dir)
+    file(STRINGS "${info_dir}/fmu_info.h" ident_line REGEX "#define MODEL_IDENTIFIER ")
+    string(REGEX REPLACE ".*MODEL_IDENTIFIER \"([A-Za-z0-9_]+)\".*" "\\1" ident "${ident_line}")
+  endif()
+  if(NOT info_dir OR NOT ident MATCHES "_fmi${v}$")
+    message(STATUS "FMI ${v}: no fmu_info.h for this version in ${GENERATED_DIR}: not built")
+    continue()
+  endif()
+  if(NOT FMI_HEADERS OR NOT EXISTS "${FMI_HEADERS}/fmi${v}Functions.h")
+    message(FATAL_ERROR "FMI_HEADERS=\"${FMI_HEADERS}\" has no fmi${v}Functions.h: give the directory "
+                        "of the FMI ${v} headers (e.g. <site-packages>/fmpy/c-code)")
+  endif()
+  add_library(fmi${v} SHARED "${CMAKE_CURRENT_SOURCE_DIR}/${WRAPPER_SOURCES_COMMON}"
+                             "${CMAKE_CURRENT_SOURCE_DIR}/fmi${v}.c")
+  # fmu_info.h of this version first
+  target_include_directories(fmi${v} PRIVATE "${info_dir}" "${FMI_HEADERS}")
+  target_link_libraries(fmi${v} PRIVATE fmu_controller_core)
+  controller_flags(fmi${v})
+  set_target_properties(fmi${v} PROPERTIES OUTPUT_NAME "${ident}" PREFIX "")
+  message(STATUS "FMI ${v}: ${ident}")
+endforeach()
