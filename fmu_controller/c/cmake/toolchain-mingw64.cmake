@@ -1,5 +1,5 @@
 # Cross build for 64-bit Windows with MinGW-w64 (Debian: apt-get install gcc-mingw-w64-x86-64):
-#   cmake -S fmu_controller/c -B build-win64 -DCMAKE_TOOLCHAIN_FILE=fmu_controller/c/cmake/toolchain-mingw64.cmake \
+#   cmake -S fmu_controller/c -B build-win64 -DCMAKE_TOOLCHAIN_FILE=$PWD/fmu_controller/c/cmake/toolchain-mingw64.cmake \
 #         -DGENERATED_DIR=... -DFMI_HEADERS=...
 # The shared libraries are <model identifier>.dll, for the FMU's binaries/win64 (FMI 2) or
 # binaries/x86_64-windows (FMI 3) folder.
