@@ -264,3 +264,23 @@ def test_gram_extreme_eigenvalues_match_numpy(case, m, warm):
     tol = 1e-13 * ref[-1]
     assert lmin.value == pytest.approx(ref[0], rel=1e-9, abs=tol)
     assert lmax.value == pytest.approx(ref[-1], rel=1e-9, abs=tol)
+
+
+@pytest.mark.parametrize("zero_cols", [list(range(7, 14)), [0, 3, 9], list(range(1, 14))])
+def test_svd_rows_converges_with_zero_columns(zero_cols):
+    """More rows than nonzero columns (a rank deficiency whose extra rows are rounding noise):
+    the Jacobi sweeps stop early (they ran to the cap of 40 before) and the singular values
+    are numpy's."""
+    lib = _lib("two_arm_humanoid")
+    m, n = 12, 14
+    A = np.random.default_rng(11).normal(size=(m, n))
+    A[:, zero_cols] = 0.0
+    Ut, s, V = np.zeros(m * n), np.zeros(m), np.zeros(m * m)
+    sweeps = lib.law_svd_rows(m, n, ptr(A), ptr(Ut), ptr(s), ptr(V), 0)
+    assert sweeps <= 12
+    ref = np.linalg.svd(A, compute_uv=False)
+    np.testing.assert_allclose(np.sort(s)[::-1], ref, rtol=0, atol=1e-12 * ref[0])
+    # the reconstruction A = V diag(s) Ut holds
+    np.testing.assert_allclose(V.reshape(m, m) @ np.diag(s) @ Ut.reshape(m, n), A, atol=1e-12 * ref[0])
+    # warm start from the result: one sweep
+    assert lib.law_svd_rows(m, n, ptr(A), ptr(Ut), ptr(s), ptr(V), 1) <= 2

@@ -45,10 +45,19 @@ int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V
     int sweep;
     for (sweep = 1; sweep <= 40; sweep++) {
         double offmax = 0.0; /* largest |cos| between rows met in this sweep */
+        /* rows below 1e-13 of the largest are rounding noise (a rank deficiency, e.g. more
+         * rows than nonzero columns): far below the rank cut LAW_RANK_RTOL, their direction
+         * is meaningless and their cosines never settle, so they are not rotated */
+        double nmax = 0.0;
+        for (int j = 0; j < m; j++)
+            if (nrm[j] > nmax) nmax = nrm[j];
+        const double noise = 1e-26 * nmax;
         for (int p = 0; p < m - 1; p++)
             for (int q = p + 1; q < m; q++) {
                 double *bp = B + (size_t)p * n, *bq = B + (size_t)q * n;
-                double alpha = nrm[p], beta = nrm[q], gamma = la_dotn(n, bp, bq);
+                double alpha = nrm[p], beta = nrm[q];
+                if (alpha <= noise || beta <= noise) continue;
+                double gamma = la_dotn(n, bp, bq);
                 double ab = sqrt(alpha * beta);
                 if (!(fabs(gamma) > 1e-12 * ab)) continue; /* already orthogonal enough */
                 if (fabs(gamma) > offmax * ab) offmax = fabs(gamma) / ab;
