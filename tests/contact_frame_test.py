@@ -135,3 +135,43 @@ def test_captured_pose_is_centroid_and_frame(libs, n):
     lib.law_object_pose(0, n, ptr(Rc), ptr(pc), ptr(off_p), ptr(off_R), ptr(R_O), ptr(p_O))
     np.testing.assert_allclose(p_O, pc.reshape(n, 3).mean(axis=0), atol=1e-12)
     np.testing.assert_allclose(R_O.reshape(3, 3), _frame_c(lib, n, pc), atol=1e-12)
+
+
+def test_two_finger_fmu_rejects_the_grasp_clearly(tmp_path):
+    """A whole FMU of a 2-finger robot with one joint per finger (nq = 2) builds, and
+    exitInitializationMode fails with the "degenerate grasp" error (docs/architecture.md:
+    with two point contacts G loses column rank, G^T G in (19) is singular), instead of
+    reading past the contact arrays; the instance stays usable (still in initialization)."""
+    from fmpy import extract
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_controller.package import build_fmu
+    from fmu_helpers import Driver
+
+    urdf = tmp_path / "one2.urdf"
+    parts = ['<?xml version="1.0"?>', '<robot name="one2">',
+             '<link name="base"><inertial><mass value="1"/>'
+             '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>']
+    for k in (1, 2):
+        parts += [
+            f'<joint name="q{k}" type="revolute"><parent link="base"/><child link="l{k}"/>'
+            f'<origin xyz="{0.04 * (2 * k - 3)} 0 0"/><axis xyz="0 1 0"/>'
+            '<limit lower="-1" upper="1" effort="5" velocity="10"/></joint>',
+            f'<link name="l{k}"><inertial><origin xyz="0 0 0.025"/><mass value="0.05"/>'
+            '<inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-6"/></inertial></link>',
+            f'<joint name="t{k}" type="fixed"><parent link="l{k}"/><child link="point_contact_{k}"/>'
+            '<origin xyz="0 0 0.05"/></joint>',
+            f'<link name="point_contact_{k}"/>',
+        ]
+    urdf.write_text("\n".join([*parts, "</robot>"]))
+    for version in (2, 3):
+        fmu = build_fmu(urdf, version, tmp_path / "fmu")
+        d = Driver("one2", version, logging_on=True,
+                   unzipdir=extract(str(fmu), unzipdir=str(tmp_path / f"x{version}")))
+        d.enter_init()
+        d.set("q", np.array([0.2, -0.1]))
+        with pytest.raises(FMICallException):
+            d.exit_init()
+        assert "degenerate grasp" in d.log_text()
+        d.set("q", np.array([0.1, 0.1]))  # still in initialization mode: set is accepted
+        d.free()

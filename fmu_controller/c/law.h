@@ -194,8 +194,8 @@ int law_pinv_apply(int m, int n, const double *Ut, const double *s, const double
  *   x along p2 - p1 (world +x if p1 = p2); z = the component of world +z normal to x,
  *   normalised (world +y instead when that component is below 1e-6, i.e. x within 1e-6 rad
  *   of vertical); y = z x x.  The rotation about the line p1 p2 cannot be observed from two
- *   points: this fixed rule supplies it, so the estimated object orientation about that
- *   line stays at its captured value while the line keeps its tilt.
+ *   points (nor driven by them: G^T G is singular and law_step returns LAW_ERR_GRASP);
+ *   this fixed rule only makes the frame, and the capture of the offsets, defined.
  * - nc < 2: the identity. */
 void law_triangle_frame(int nc, const double *pc, double R[9]);
 /* Object pose at the grasp start (architecture.md: O at the centroid of the contacts,
