@@ -7,12 +7,21 @@ which imports neither, so the dependency runs one way (``build`` -> ``model_desc
 """
 from __future__ import annotations
 
-__all__ = ["CORE_SOURCES", "GENERATED_SOURCES", "fmi_wrapper_sources", "source_files"]
+__all__ = ["CORE_SOURCES", "GENERATED_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "fmi_wrapper_sources",
+           "source_files"]
 
 #: Hand-written sources of the controller core (no FMI dependency).
-CORE_SOURCES: tuple[str, ...] = ("linalg.c", "rbd.c", "law.c", "model.c")
+CORE_SOURCES: tuple[str, ...] = ("linalg.c", "mat3.c", "rbd.c", "eig_extremes.c", "tree_ltl.c", "law_pinv.c",
+                                 "law.c", "model.c")
 #: Sources generated for each robot (:mod:`fmu_controller.codegen`).
 GENERATED_SOURCES: tuple[str, ...] = ("robot_data.c", "model_vars.c")
+#: Test-only C files (entry points for the ctypes tests): compiled into the core library of
+#: the tests when asked for (``test_hooks=True``), never into an FMU nor copied into its sources.
+TEST_SOURCES: tuple[str, ...] = ("test_hooks.c",)
+TEST_FILES: tuple[str, ...] = ("test_hooks.c", "test_hooks.h")
+#: The CMake build of the core and the FMI libraries (copied next to the sources and
+#: shipped in an FMU's sources/; docs/architecture.md "Building the C code without Python").
+CMAKE_FILE = "CMakeLists.txt"
 
 
 def fmi_wrapper_sources(fmi_version: int) -> list[str]:

@@ -210,11 +210,11 @@ def test_euler_xyz_convention_and_roundtrip():
     lib = _lib("two_arm_humanoid")
     rng = np.random.default_rng(5)
     for e in [*rng.uniform(-3, 3, size=(20, 3)) * [1, 0.5, 1], [np.pi / 2, 0, 0]]:
-        R = _R(lib, "law_euler_xyz_to_R", e)
+        R = _R(lib, "mat3_euler_xyz_to_R", e)
         # R = Rx(a) Ry(b) Rz(c): scipy intrinsic "XYZ"
         np.testing.assert_allclose(R, Rotation.from_euler("XYZ", e).as_matrix(), atol=1e-14)
-        e2 = _vec(lib, "law_R_to_euler_xyz", R)
-        np.testing.assert_allclose(_R(lib, "law_euler_xyz_to_R", e2), R, atol=1e-13)
+        e2 = _vec(lib, "mat3_R_to_euler_xyz", R)
+        np.testing.assert_allclose(_R(lib, "mat3_euler_xyz_to_R", e2), R, atol=1e-13)
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-4, 0.5, 2.0, 2.5, np.pi - 1e-3, np.pi - 1e-8])
@@ -226,8 +226,8 @@ def test_rotvec_log_exp(angle):
         a /= np.linalg.norm(a)
         v = angle * a
         R = Rotation.from_rotvec(v).as_matrix()
-        np.testing.assert_allclose(_R(lib, "law_rotvec_to_R", v), R, atol=1e-14)
-        np.testing.assert_allclose(_vec(lib, "law_rotvec", R), v, atol=1e-7 if angle > 3 else 1e-12)
+        np.testing.assert_allclose(_R(lib, "mat3_rotvec_to_R", v), R, atol=1e-14)
+        np.testing.assert_allclose(_vec(lib, "mat3_rotvec", R), v, atol=1e-7 if angle > 3 else 1e-12)
 
 
 def _spd_with_spectrum(rng, lam):
@@ -264,3 +264,23 @@ def test_gram_extreme_eigenvalues_match_numpy(case, m, warm):
     tol = 1e-13 * ref[-1]
     assert lmin.value == pytest.approx(ref[0], rel=1e-9, abs=tol)
     assert lmax.value == pytest.approx(ref[-1], rel=1e-9, abs=tol)
+
+
+@pytest.mark.parametrize("zero_cols", [list(range(7, 14)), [0, 3, 9], list(range(1, 14))])
+def test_svd_rows_converges_with_zero_columns(zero_cols):
+    """More rows than nonzero columns (a rank deficiency whose extra rows are rounding noise):
+    the Jacobi sweeps stop early (they ran to the cap of 40 before) and the singular values
+    are numpy's."""
+    lib = _lib("two_arm_humanoid")
+    m, n = 12, 14
+    A = np.random.default_rng(11).normal(size=(m, n))
+    A[:, zero_cols] = 0.0
+    Ut, s, V = np.zeros(m * n), np.zeros(m), np.zeros(m * m)
+    sweeps = lib.law_svd_rows(m, n, ptr(A), ptr(Ut), ptr(s), ptr(V), 0)
+    assert sweeps <= 12
+    ref = np.linalg.svd(A, compute_uv=False)
+    np.testing.assert_allclose(np.sort(s)[::-1], ref, rtol=0, atol=1e-12 * ref[0])
+    # the reconstruction A = V diag(s) Ut holds
+    np.testing.assert_allclose(V.reshape(m, m) @ np.diag(s) @ Ut.reshape(m, n), A, atol=1e-12 * ref[0])
+    # warm start from the result: one sweep
+    assert lib.law_svd_rows(m, n, ptr(A), ptr(Ut), ptr(s), ptr(V), 1) <= 2

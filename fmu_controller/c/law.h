@@ -2,6 +2,12 @@
  * closed-chain transformation (10)-(11), estimation (18)-(19), internal-force servo (15),
  * commands (21)-(22) and inverse dynamics (20).
  *
+ * Files: law.c (object frame, selection, G, E, law_step step by step along the paper's
+ * equations), law_pinv.c (SVD and regularised inverse, declared here), eig_extremes.[ch]
+ * (extreme eigenvalues of J_hat J_hat^T for the fast path), tree_ltl.[ch] (M = L^T L over
+ * the tree), mat3.[ch] (3x3 and rotations), test_hooks.[ch] (entry points for the ctypes
+ * tests, compiled into the tests' core library only).
+ *
  * Everything here is a pure function of its arguments; scratch memory is the caller's
  * LawWork (no heap use).  Sizes are bounded at compile time by robot_data.h
  * (ROBOT_NQ, ROBOT_NX, ROBOT_NC).  Matrices are row-major.  Conventions: DESIGN.md sec. 3.
@@ -67,6 +73,7 @@
 #define LAW_H
 
 #include "robot_data.h"
+#include "tree_ltl.h"
 
 #define LAW_NQ ROBOT_NQ
 #define LAW_NX ROBOT_NX
@@ -148,6 +155,8 @@ typedef struct {
     int Mo_ok;                             /* Mo_L holds the factor of Mo_key              */
     double gram_lmin, gram_lmax;           /* extreme eigenvalues of J_hat J_hat^T, last Gram step */
     int gram_rows;                         /* rows of that warm start (0: none)           */
+    TreeInfo tree;                         /* the kinematic tree for M (tree_ltl.h)       */
+    int tree_ok;                           /* tree is filled (LawWork starts zeroed)      */
 } LawWork;
 
 /* ---- building blocks (all pure) ----------------------------------------------------- */
@@ -169,15 +178,26 @@ int law_left_null(int m, int k, const double *A, double *E);
 int law_svd_rows(int m, int n, const double *A, double *Ut, double *s, double *V, int warm);
 /* Regularised inverse of one singular value (see the header comment). */
 double law_sigma_inv(double s, double s_tol, double sigma_min, double lambda_max);
+/* x = J^+ b (regularised, law_sigma_inv) and y = N z (z may be NULL: y untouched) from the
+ * SVD in Ut, s, V of an m x n matrix (law_svd_rows); *smax_out, *smin_out (may be NULL)
+ * get the extreme singular values.  Returns the numerical rank (s > LAW_RANK_RTOL s_max). */
+int law_pinv_apply(int m, int n, const double *Ut, const double *s, const double *V,
+                   const double *b, const double *z, double sigma_min, double lambda_max,
+                   double *x, double *y, double *smax_out, double *smin_out);
 
-/* Rotations */
-void law_euler_xyz_to_R(const double e[3], double R[9]);   /* R = Rx(a) Ry(b) Rz(c)   */
-void law_R_to_euler_xyz(const double R[9], double e[3]);
-void law_rotvec(const double R[9], double v[3]);            /* log map, angle in [0, pi] */
-void law_rotvec_to_R(const double v[3], double R[9]);       /* exp map                  */
-
-/* Frame of the fingertip triangle: x along p2 - p1, z along (p2 - p1) x (p3 - p1). */
-void law_triangle_frame(const double *pc, double R[9]);
+/* Frame of the point contacts pc (nc x 3, world), the carrier of the object orientation for
+ * fingers (docs/architecture.md "Object frame"); reads only pc[0 .. 3 min(nc, 3) - 1]:
+ * - nc >= 3: the triangle of the FIRST THREE contacts: x along p2 - p1, z along
+ *   (p2 - p1) x (p3 - p1), y = z x x.  Contacts 4.. do not enter the orientation (they do
+ *   enter the position, the grasp matrix and the internal forces).
+ * - nc == 2, and nc >= 3 with p1, p2, p3 collinear (|(p2-p1) x (p3-p1)| <= 1e-9 |p2-p1| |p3-p1|):
+ *   x along p2 - p1 (world +x if p1 = p2); z = the component of world +z normal to x,
+ *   normalised (world +y instead when that component is below 1e-6, i.e. x within 1e-6 rad
+ *   of vertical); y = z x x.  The rotation about the line p1 p2 cannot be observed from two
+ *   points (nor driven by them: G^T G is singular and law_step returns LAW_ERR_GRASP);
+ *   this fixed rule only makes the frame, and the capture of the offsets, defined.
+ * - nc < 2: the identity. */
+void law_triangle_frame(int nc, const double *pc, double R[9]);
 /* Object pose at the grasp start (architecture.md: O at the centroid of the contacts,
  * orientation of contact 1 or of the fingertip triangle) and the offsets of the object
  * frame in each contact frame (hands) or in the triangle frame (fingers). */
@@ -190,21 +210,9 @@ void law_object_pose(int rigid, int nc, const double *Rc, const double *pc,
                      const double *offset_p, const double *offset_R, double R_O[9], double p_O[3]);
 
 /* ---- the whole law for one step -------------------------------------------------------
- * Fills out (all outputs) and w (scratch).  Returns LAW_OK or an error code; on error out
+ * Fills out (all outputs) and w (scratch and warm starts; zero it before the first step
+ * of an instance).  Returns LAW_OK or an error code; on error out
  * may be partially written (the caller keeps its own copy of the previous outputs). */
 int law_step(const LawParams *P, const LawInput *in, LawWork *w, LawOutput *out);
-
-/* ---- test helpers (plain arrays, sizes from robot_data.h) ----------------------------- */
-/* E and G for contact vectors r (nc x 3); returns rows of E. */
-int law_test_annihilator(int task, const int *task_mask, int method, const double *r,
-                         double *E, double *G, int *is_explicit);
-/* Regularised solve x = A^+ b (A m x n, m <= n, m <= ROBOT_NX, n <= ROBOT_NQ) plus the
- * projection y = N z; returns the numerical rank, writes s (m). */
-int law_test_pinv(int m, int n, const double *A, const double *b, const double *z,
-                  double sigma_min, double lambda_max, double *x, double *y, double *s);
-/* Extreme eigenvalues of a symmetric PSD m x m matrix C (m <= ROBOT_NX) as the Gram path
- * computes them (Householder + Laguerre, bisection fallback), optionally warm-started from
- * warm = {lambda_min, lambda_max} of a nearby matrix (NULL: cold); returns 0, -1 for bad m. */
-int law_test_extremes(int m, const double *C, const double *warm, double *lmin, double *lmax);
 
 #endif
