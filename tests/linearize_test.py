@@ -1,13 +1,13 @@
 """Tests of cosim.linearize: finite-difference linearization of plant and controller.
 
-Oracles: the analytic Jacobians of the toy plant/controller (cosim.linear_toys), the
+Oracles: the analytic Jacobians of the toy plant/controller (tests/linear_toys.py), the
 nonlinear Exudyn plant itself (one-step prediction), and the structure of the servo
 integral of the real FMU (d tau / d z = (kI / kP) d tau / d f_int_ref).
 """
 import numpy as np
 import pytest
 
-from cosim.linear_toys import ToyController, ToyGraspPlant
+from linear_toys import ToyController, ToyGraspPlant
 from cosim.linearize import StateCodec, linearize_controller, linearize_plant, phi1, rotation_vector
 
 

@@ -1,7 +1,7 @@
 """Tests of cosim.stability and cosim.linear_scenario: closed loops, stable macro step, modes.
 
 Oracles: python-control's interconnect of the same blocks; co-simulation runs of the toy
-systems (cosim.linear_toys) and of the real Exudyn plant + controller FMU (cosim.master);
+systems (tests/linear_toys.py) and of the real Exudyn plant + controller FMU (cosim.master);
 the analytic object impedance 3 s^2 + 30 s + 200 = 0 (DESIGN.md sec. 3); a finite
 difference of the real sampled loop (measure -> FMU doStep -> plant step) as a whole.
 """
@@ -12,7 +12,7 @@ import pytest
 
 import control as ct
 
-from cosim.linear_toys import ToyController, ToyGraspPlant, toy_cosim
+from linear_toys import ToyController, ToyGraspPlant, toy_cosim
 from cosim.linearize import StateCodec, linearize_controller, linearize_plant
 from cosim.stability import (ORDERS, LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
                              growth_rate, max_stable_macro_step, modes, write_results)

@@ -1,4 +1,4 @@
-"""Small analytic systems with the plant / controller contracts, for testing the linear analysis.
+"""Test fixtures: small analytic systems with the plant / controller contracts, for testing the linear analysis.
 
 :class:`ToyGraspPlant`
     Two "hands" (point masses on a line, joint coordinates ``q``, torques ``tau``) hold an
