@@ -1,4 +1,4 @@
-"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep`` (also ``python -m cosim``)."""
+"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim linearize`` (also ``python -m cosim``)."""
 from __future__ import annotations
 
 import argparse
@@ -6,7 +6,7 @@ import json
 import sys
 import tomllib
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 __all__ = ["main", "build_parser"]
 
@@ -39,10 +39,66 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
     s.add_argument("--scheduler", choices=("distributed", "processes", "threads", "sync"), default="distributed",
                    help="Dask scheduler (default: a LocalCluster)")
-    from .linear_scenario import add_linearize_parser
-
-    add_linearize_parser(sub)
+    _add_linearize_parser(sub)
     return p
+
+
+# ---------------------------------------------------------------------- cosim linearize
+def _add_linearize_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``linearize SCENARIO --out DIR [--macro-step H] ...`` to an argparse sub-parser set."""
+    p = subparsers.add_parser("linearize", help="linearized closed-loop poles and the largest stable macro step")
+    p.add_argument("scenario", help="built-in scenario name (see `cosim scenarios`) or path to a .toml file")
+    p.add_argument("--out", required=True, type=Path, help="output directory (poles.json, stability.json, plots)")
+    p.add_argument("--macro-step", type=float, help="macro step H [s] of the discrete loop (default: the scenario's)")
+    p.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="coupling order (default: the scenario's)")
+    p.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the controller FMU")
+    p.add_argument("--fmu", type=Path, help="controller FMU file")
+    p.add_argument("--t-op", type=float, default=0.0, help="linearize at this time of a Gauss-Seidel run [s] (default 0)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key (TOML value)")
+    p.add_argument("--no-labels", action="store_true",
+                   help="skip the parameter-sensitivity mode labels (4 fewer linearizations; geometric labels only)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p.add_argument("--plant-method", choices=("auto", "one-step", "continuous"), default="auto",
+                   help="plant linearization: differences of the one-step map (explicit plants), of the continuous "
+                        "rate (implicit/stiff plants), or auto (default: continuous for implicit-solver plants)")
+    return p
+
+
+def _linearize(args: argparse.Namespace) -> int:
+    """Run the ``linearize`` sub-command; returns the exit code."""
+    from .analysis.report import write_results
+    from .analysis.scenario_linearization import linearize_scenario, result_metadata
+    from .scenario import ScenarioError, parse_override
+
+    try:
+        ov = dict(parse_override(s) for s in args.set)
+        for key, val in (("macro_step", args.macro_step), ("fmi_version", args.fmi), ("order", args.order)):
+            if val is not None:
+                ov[f"simulation.{key}"] = val
+        if args.t_op < 0:
+            raise ScenarioError(f"--t-op must be >= 0, got {args.t_op}")
+        loop, sc = linearize_scenario(args.scenario, ov, fmu=args.fmu, t_op=args.t_op,
+                                      label_modes=not args.no_labels,
+                                      plant_kwargs={"method": getattr(args, "plant_method", "auto")})
+        H, order = sc.macro_step, sc.simulation["order"]
+        res = write_results(args.out, loop, H, order, meta=result_metadata(loop, sc), plots=not args.no_plots)
+    except ScenarioError as exc:
+        print(f"cosim linearize: scenario error: {exc}", file=sys.stderr)
+        return 1
+    except (FileNotFoundError, KeyError, ValueError) as exc:
+        print(f"cosim linearize: {exc}", file=sys.stderr)
+        return 1
+    except (ArithmeticError, NotImplementedError, TypeError) as exc:
+        print(f"cosim linearize: the plant could not be linearized: {exc} "
+              "(--plant-method one-step needs a one-step map without negative real eigenvalues: "
+              "use --plant-method auto or continuous)", file=sys.stderr)
+        return 1
+    st = res["stability"]
+    hmax = st["max_stable_macro_step_s"]
+    print(f"{sc.name}: {len(res['poles']['continuous_poles'])} poles; spectral radius at H = {H * 1e3:g} ms: "
+          f"{st['spectral_radius_at_macro_step']:.6f}; largest stable macro step ({order}): "
+          f"{'none' if hmax is None else f'{hmax * 1e3:.4g} ms'}; results in {args.out}")
+    return 0
 
 
 def _overrides(args: argparse.Namespace) -> dict:
@@ -73,9 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cosim`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
     if args.command == "linearize":
-        from .linear_scenario import linearize_command
-
-        return linearize_command(args)
+        return _linearize(args)
     from .scenario import ScenarioError
 
     if args.command == "scenarios":

@@ -8,7 +8,7 @@
     measure`` contract as the Exudyn plant.
 :class:`ToyController`
     A sampled PD joint controller with an internal-force servo (P + I) on the squeeze
-    ``f_int = f_1 - f_2``, with the :class:`cosim.linearize.SampledController`
+    ``f_int = f_1 - f_2``, with the :class:`cosim.analysis.controller_linearization.SampledController`
     interface and the FMU's timing (outputs from the inputs set before ``do_step``; the
     integral advanced by ``h`` afterwards).
 :func:`toy_cosim`

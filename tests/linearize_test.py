@@ -1,4 +1,4 @@
-"""Tests of cosim.linearize: finite-difference linearization of plant and controller.
+"""Tests of cosim.analysis.plant_linearization and .controller_linearization (finite differences).
 
 Oracles: the analytic Jacobians of the toy plant/controller (tests/linear_toys.py), the
 nonlinear Exudyn plant itself (one-step prediction), and the structure of the servo
@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 from linear_toys import ToyController, ToyGraspPlant
-from cosim.linearize import StateCodec, linearize_controller, linearize_plant, phi1, rotation_vector
+from cosim.analysis.controller_linearization import linearize_controller
+from cosim.analysis.numerics import phi1
+from cosim.analysis.plant_linearization import linearize_plant, rotation_vector
+from cosim.analysis.plant_state import StateCodec
 
 
 def _toy():
@@ -128,7 +131,8 @@ def test_exudyn_plant_linearization_predicts_a_step(exudyn_plant):
 
 @pytest.fixture(scope="module")
 def fmu_op():
-    from cosim.linear_scenario import FmuController, operating_point
+    from cosim.analysis.controller_linearization import FmuController
+    from cosim.analysis.operating_point import operating_point
     try:
         op = operating_point("paper-position-only", {"simulation.fmi_version": 2, "controller.kI": 0.5})
     except Exception as exc:  # pragma: no cover - FMU not buildable here
@@ -155,7 +159,8 @@ def test_fmu_linearization_gain_and_integral(fmu_op):
 
 
 def test_fmi2_and_fmi3_linearizations_agree():
-    from cosim.linear_scenario import FmuController, operating_point
+    from cosim.analysis.controller_linearization import FmuController
+    from cosim.analysis.operating_point import operating_point
     D = {}
     for v in (2, 3):
         try:
@@ -176,7 +181,7 @@ def test_fmi2_and_fmi3_linearizations_agree():
 def test_right_jacobian_inverse_matches_rotation_composition(psi):
     """psi' for R' = R [w]x, oracle: scipy's exp/log of R exp(h w), central difference in h."""
     from scipy.spatial.transform import Rotation
-    from cosim.linearize import right_jacobian_inverse
+    from cosim.analysis.plant_linearization import right_jacobian_inverse
     psi, w, h = np.array(psi), np.array([0.3, -0.2, 0.5]), 1e-6
     R = Rotation.from_rotvec(psi)
     fd = ((R * Rotation.from_rotvec(h * w)).as_rotvec() - (R * Rotation.from_rotvec(-h * w)).as_rotvec()) / (2 * h)
@@ -201,7 +206,7 @@ def test_exudyn_lie_group_velocity_is_body_angular_velocity(exudyn_plant):
 
 def test_continuous_and_one_step_agree_on_the_rk4_plant(exudyn_plant):
     """Two independent routes to A: logm of the RK4 one-step map vs differences of M^-1 r (Exudyn)."""
-    from cosim.linearize import _eig_rel_change
+    from cosim.analysis.numerics import eig_rel_change
     p = exudyn_plant
     tau0 = 0.1 * np.ones(p.nq)
     a = linearize_plant(p, tau0, method="one-step")
@@ -212,12 +217,12 @@ def test_continuous_and_one_step_agree_on_the_rk4_plant(exudyn_plant):
     # modes faster than 1 1/s; the open plant (no joint stiffness) also has a near-defective cluster
     # of slow mechanism modes around 0, whose eigenvalues move by ~sqrt(perturbation) (compared below)
     fa, fb = ea[np.abs(ea) > 1.0], eb[np.abs(eb) > 1.0]
-    rel = max(_eig_rel_change(fa, eb), _eig_rel_change(fb, ea))
+    rel = max(eig_rel_change(fa, eb), eig_rel_change(fb, ea))
     slow = np.max(np.abs(np.sort_complex(ea[np.abs(ea) <= 1.0]).real)) if np.any(np.abs(ea) <= 1.0) else 0.0
     print(f"eigenvalues one-step vs continuous (RK4 h = {p.step_size:g} s), |lambda| > 1 1/s: max rel. difference "
           f"{rel:.4f}; fastest {np.max(np.abs(ea)):.1f} vs {np.max(np.abs(eb)):.1f} 1/s; slow cluster |Re| <= {slow:.3f}")
     assert rel < 0.02
-    assert _eig_rel_change(ea, eb) < 0.5  # slow cluster: absolute distance < 0.5 1/s
+    assert eig_rel_change(ea, eb) < 0.5  # slow cluster: absolute distance < 0.5 1/s
     assert b.eig_rel_change < 1e-3  # FD step x10 changes no eigenvalue by 0.1 %
     assert np.allclose(a.sys.C, b.sys.C, atol=1e-9 * np.abs(b.sys.C).max())
     assert np.allclose(a.sys.B, b.sys.B, atol=0.01 * np.abs(b.sys.B).max())
@@ -229,14 +234,14 @@ def test_one_step_converges_to_continuous_with_the_internal_step():
     """The one-step model is the model of the integrated plant: it tends to the continuous one as h -> 0."""
     pytest.importorskip("exudyn")
     from plant_exudyn import build_plant
-    from cosim.linearize import _eig_rel_change
+    from cosim.analysis.numerics import eig_rel_change
     errs = []
     for h in (2.5e-4, 1.25e-4):
         p = build_plant("two_arm_humanoid", "two_hand", step_size=h)
         tau0 = np.zeros(p.nq)
         ea = np.linalg.eigvals(linearize_plant(p, tau0, method="one-step", check=False).sys.A)
         eb = np.linalg.eigvals(linearize_plant(p, tau0, method="continuous", check=False).sys.A)
-        errs.append(_eig_rel_change(ea, eb))
+        errs.append(eig_rel_change(ea, eb))
     print(f"one-step vs continuous eigenvalues: {errs[0]:.4f} (h = 0.25 ms), {errs[1]:.4f} (h = 0.125 ms)")
     assert errs[1] < 0.5 * errs[0]
 

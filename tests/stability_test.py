@@ -1,4 +1,4 @@
-"""Tests of cosim.stability and cosim.linear_scenario: closed loops, stable macro step, modes.
+"""Tests of cosim.analysis (loops, modes, report, scenario linearization) and `cosim linearize`.
 
 Oracles: python-control's interconnect of the same blocks; co-simulation runs of the toy
 systems (tests/linear_toys.py) and of the real Exudyn plant + controller FMU (cosim.master);
@@ -13,9 +13,13 @@ import pytest
 import control as ct
 
 from linear_toys import ToyController, ToyGraspPlant, toy_cosim
-from cosim.linearize import StateCodec, linearize_controller, linearize_plant
-from cosim.stability import (ORDERS, LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
-                             growth_rate, max_stable_macro_step, modes, write_results)
+from cosim.analysis.controller_linearization import linearize_controller
+from cosim.analysis.plant_linearization import linearize_plant
+from cosim.analysis.plant_state import StateCodec
+from cosim.analysis.loops import (ORDERS, LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
+                                 growth_rate, max_stable_macro_step)
+from cosim.analysis.modes import modes
+from cosim.analysis.report import write_results
 
 
 def _toy(fref=1.0):
@@ -135,7 +139,7 @@ EQ = {"simulation.fmi_version": 2, "references.q_ref.value": [0.0, 0.0], "refere
 @pytest.fixture(scope="module")
 def paper_loop():
     pytest.importorskip("exudyn")
-    from cosim.linear_scenario import linearize_scenario
+    from cosim.analysis.scenario_linearization import linearize_scenario
     try:
         return linearize_scenario("paper-position-only", EQ)
     except Exception as exc:  # pragma: no cover - FMU not buildable here
@@ -154,7 +158,8 @@ def test_paper_object_poles_match_analytic(paper_loop):
 
 def test_sampled_real_loop_matches_fd_of_the_cosim_step(paper_loop):
     """Spectral radius of the model vs a finite difference of measure -> doStep -> plant step."""
-    from cosim.linear_scenario import FmuController, operating_point
+    from cosim.analysis.controller_linearization import FmuController
+    from cosim.analysis.operating_point import operating_point
     loop, sc = paper_loop
     H = sc.macro_step
     op = operating_point("paper-position-only", EQ)
@@ -232,27 +237,23 @@ def test_paper_max_stable_macro_step_matches_cosim(paper_loop, order):
 
 def test_linearize_command_writes_files(tmp_path):
     pytest.importorskip("exudyn")
-    import argparse
-    from cosim.linear_scenario import add_linearize_parser, linearize_command
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers(dest="command")
-    add_linearize_parser(sub)
-    args = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots",
-                              "--no-labels", "--macro-step", "5e-4"])
-    assert linearize_command(args) == 0
+    from cosim.cli import main
+    args_argv = ["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots",
+                 "--no-labels", "--macro-step", "5e-4"]
+    assert main(args_argv) == 0
     poles = json.loads((tmp_path / "poles.json").read_text())
     stab = json.loads((tmp_path / "stability.json").read_text())
     assert len(poles["continuous_poles"]) == 40 and poles["macro_step_s"] == 5e-4
     assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3  # the default 0.5 ms sits inside, 1 ms outside
-    bad = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--set", "controller.nokey=1"])
-    assert linearize_command(bad) == 1
+    bad_argv = ["linearize", "paper-position-only", "--out", str(tmp_path), "--set", "controller.nokey=1"]
+    assert main(bad_argv) == 1
 
 
 @pytest.fixture(scope="module")
 def paper_loop_settled():
     """The paper experiment as specified, linearized at t = 0.5 s (object weight on the contacts)."""
     pytest.importorskip("exudyn")
-    from cosim.linear_scenario import linearize_scenario
+    from cosim.analysis.scenario_linearization import linearize_scenario
     return linearize_scenario("paper-position-only", {"simulation.fmi_version": 2}, t_op=0.5, label_modes=True)
 
 
@@ -273,7 +274,7 @@ def test_paper_object_poles_on_the_trajectory(paper_loop_settled):
 # ---------------------------------------------------------------- the continuous plant linearization
 def test_paper_closed_loop_continuous_and_one_step_methods_agree(paper_loop):
     """Closed-loop poles with the plant linearized from its rates vs from its RK4 one-step map."""
-    from cosim.linear_scenario import linearize_scenario
+    from cosim.analysis.scenario_linearization import linearize_scenario
     loop, _ = paper_loop
     assert loop.plant.method == "one-step"  # auto: explicit RK4 plant
     cont, _ = linearize_scenario("paper-position-only", EQ, plant_kwargs={"method": "continuous"})
@@ -297,7 +298,7 @@ def test_paper_closed_loop_continuous_and_one_step_methods_agree(paper_loop):
 def flexible_loop():
     """flexible-squeeze (generalized-alpha plant, stiff beam) linearized at t = 0.5 s (squeeze established)."""
     pytest.importorskip("exudyn")
-    from cosim.linear_scenario import linearize_scenario
+    from cosim.analysis.scenario_linearization import linearize_scenario
     return linearize_scenario("flexible-squeeze", t_op=0.5)
 
 
@@ -342,17 +343,13 @@ def test_flexible_squeeze_max_stable_macro_step_matches_cosim(flexible_loop):
 @pytest.mark.filterwarnings("ignore:logm result may be inaccurate")
 def test_linearize_command_flexible_squeeze(tmp_path):
     pytest.importorskip("exudyn")
-    import argparse
-    from cosim.linear_scenario import add_linearize_parser, linearize_command
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers(dest="command")
-    add_linearize_parser(sub)
-    args = parser.parse_args(["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels"])
-    assert linearize_command(args) == 0
+    from cosim.cli import main
+    args_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels"]
+    assert main(args_argv) == 0
     poles = json.loads((tmp_path / "poles.json").read_text())
     stab = json.loads((tmp_path / "stability.json").read_text())
     assert poles["plant_linearization_method"] == "continuous" and len(poles["continuous_poles"]) == 88
     assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3
-    forced = parser.parse_args(["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels",
-                                "--plant-method", "one-step"])
-    assert linearize_command(forced) == 1  # no real logm: a clear error, not a crash
+    forced_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels",
+                   "--plant-method", "one-step"]
+    assert main(forced_argv) == 1  # no real logm: a clear error, not a crash

@@ -1,7 +1,7 @@
-"""Linearization of the plant and of the controller FMU at an operating point.
+"""Linearization of the plant sub-system at an operating point.
 
-Both parts of the co-simulation are treated as black boxes through their public
-contracts (``docs/architecture.md``) and linearized by central finite differences:
+The plant is treated as a black box through its public contract (``docs/architecture.md``)
+and linearized by central finite differences:
 
 Plant
     ``get_state`` / ``set_state`` / ``step(tau, dt)`` / ``measure()``.  The plant state
@@ -33,64 +33,25 @@ Plant
     plants both methods agree to the integrator's error (tested).  ``method="auto"``
     (default) uses it for implicit-solver plants and when the one-step map fails.
 
-Controller
-    The FMU is the sampled map ``tau_k = g(u_k, z_k)``, ``z_{k+1} = z_k + h e_k``
-    (``z`` the internal-force servo integral, ``e = f_int_ref - f_int``).  With the FMU
-    state saved and restored around every probe (``getFMUstate`` / ``setFMUstate``),
-    ``D = dg/du`` comes from one ``doStep`` per perturbed input, and the dependence on
-    the integral from two: perturb ``f_int_ref`` in the first step (it moves ``z`` by
-    ``h de``) and read the second step's ``tau`` with nominal inputs.  As a continuous
-    system the controller is the static gain ``D`` plus, when that probe finds a
-    non-zero gain (``kI > 0``), one integrator per pair: ``z' = f_int_ref - f_int(u)``.
-
-Signal names follow the connection table (:mod:`cosim.connections` when present, else
-``q -> q``, ``qd -> qd``, ``f -> f``, ``tau -> tau``): vector signals are flattened to
-``name[i]`` labels with 0-based indices, so :func:`control.interconnect` connects the
-plant and the controller by name.
+The rotation helpers (:func:`rotation_vector`, :func:`skew`, :func:`right_jacobian_inverse`)
+stand together at the top of the module.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Protocol, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import scipy.linalg as sla
 
 import control as ct
 
-__all__ = [
-    "StateCodec",
-    "SampledController",
-    "PlantLinearization",
-    "ControllerLinearization",
-    "ExudynODE2Rates",
-    "right_jacobian_inverse",
-    "skew",
-    "PLANT_METHODS",
-    "default_connections",
-    "labels",
-    "linearize_plant",
-    "linearize_controller",
-    "phi1",
-    "rotation_vector",
-]
+from .numerics import eig_rel_change
+from .numerics import phi1
+from .plant_state import StateCodec
+from .signals import default_connections, labels
 
-
-# --------------------------------------------------------------------------------------
-# helpers
-# --------------------------------------------------------------------------------------
-def labels(name: str, n: int) -> list[str]:
-    """Scalar signal labels ``name[0] .. name[n-1]`` of a vector signal."""
-    return [f"{name}[{i}]" for i in range(n)]
-
-
-def phi1(M: np.ndarray) -> np.ndarray:
-    """``phi1(M) = sum_k M^k / (k+1)! = M^-1 (e^M - I)``, computed without inverting ``M``."""
-    n = M.shape[0]
-    big = np.zeros((2 * n, 2 * n))
-    big[:n, :n] = M
-    big[:n, n:] = np.eye(n)
-    return sla.expm(big)[:n, n:]
+__all__ = ['PlantLinearization', 'ExudynODE2Rates', 'PLANT_METHODS', 'linearize_plant', 'rotation_vector', 'skew', 'right_jacobian_inverse']
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:
@@ -105,128 +66,31 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     return w * (angle / s)
 
 
-def default_connections() -> tuple[dict[str, str], dict[str, str]]:
-    """The connection table: (plant measurement -> FMU input, FMU output -> plant input).
+def skew(w: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[w]x``."""
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
-    Read from :mod:`cosim.connections` (``PLANT_TO_FMU``, ``FMU_TO_PLANT``); the identity
-    map on ``q, qd, f`` and ``tau`` if that module is missing.
+
+def right_jacobian_inverse(psi: np.ndarray) -> np.ndarray:
+    """Inverse right Jacobian of SO(3) at the rotation vector ``psi``.
+
+    For ``R = exp([psi]x)`` and ``R' = R [omega]x`` (body-frame angular velocity),
+    ``psi' = Jr(psi)^-1 omega`` with
+    ``Jr^-1 = I + [psi]x / 2 + (1/th^2 - sin th / (2 th (1 - cos th))) [psi]x^2``, ``th = |psi|``
+    (finite for ``th < 2 pi``).
     """
-    try:  # the master's table, when it exists
-        from . import connections as _c  # type: ignore
-        meas = {c.source: c.target for c in _c.PLANT_TO_FMU}
-        cmd = {c.source: c.target for c in _c.FMU_TO_PLANT}
-        if meas and cmd:
-            return meas, cmd
-    except (ImportError, AttributeError):  # pragma: no cover - until the master lands
-        pass
-    return {"q": "q", "qd": "qd", "f": "f"}, {"tau": "tau"}
+    psi = np.asarray(psi, dtype=float).ravel()
+    th = float(np.linalg.norm(psi))
+    S = skew(psi)
+    if th < 1e-4:
+        c = 1.0 / 12.0 + th ** 2 / 720.0
+    else:
+        if th > 2 * np.pi - 1e-6:
+            raise ArithmeticError(f"rotation vector of norm {th:.6g} at the 2 pi singularity")
+        c = 1.0 / th ** 2 - np.sin(th) / (2.0 * th * (1.0 - np.cos(th)))
+    return np.eye(3) + 0.5 * S + c * (S @ S)
 
 
-# --------------------------------------------------------------------------------------
-# plant state as a vector
-# --------------------------------------------------------------------------------------
-#: dict entries that are not part of the dynamic state (time, held inputs, sizes).
-_SKIP_KEYS = ("time", "t", "tau", "nq")
-#: Indices of an Exudyn ``GetSystemState()`` list that are states of the ODE: ODE2
-#: coordinates, their velocities, ODE1 coordinates (accelerations, algebraic and data
-#: coordinates are carried through unchanged).
-_EXUDYN_SYSTEM_STATE = (0, 1, 2)
-
-
-class StateCodec:
-    """Flatten a plant state (as returned by ``get_state``) to a float vector and back.
-
-    Supported layouts: a 1-D array; a dict (or an object with ``__dict__``) of floats
-    and arrays, in key order (entries ``time``, ``t``, ``tau``, ``nq``, integers and
-    non-numeric entries are carried through unchanged); a tuple/list of arrays.  A dict
-    entry ``system`` holding an Exudyn ``GetSystemState()`` list (the plant_exudyn
-    layout) contributes its ODE2 coordinates, ODE2 velocities and ODE1 coordinates.
-
-    Parameters
-    ----------
-    template
-        A state as returned by the plant's ``get_state()``.
-    """
-
-    def __init__(self, template: Any) -> None:
-        self.template = template
-        self.kind, self.fields = self._layout(template)
-        self.size = int(sum(n for _, _, n in self.fields))
-        self.names: list[str] = []
-        sysnames = {0: "ode2", 1: "ode2_t", 2: "ode1"}
-        for key, shape, n in self.fields:
-            base = "x" if key is None else (sysnames[key[1]] if isinstance(key, tuple) else str(key))
-            self.names += [f"{base}[{i}]" for i in range(n)] if shape != () else [base]
-
-    @staticmethod
-    def _layout(s: Any) -> tuple[str, list[tuple[Any, tuple, int]]]:
-        if isinstance(s, np.ndarray):
-            if not np.issubdtype(s.dtype, np.number):
-                raise TypeError("plant state array must be numeric")
-            return "array", [(None, s.shape, int(s.size))]
-        if isinstance(s, Mapping) or hasattr(s, "__dict__"):
-            d = s if isinstance(s, Mapping) else vars(s)
-            fields = []
-            for k, v in d.items():
-                if k in _SKIP_KEYS or isinstance(v, (bool, int, np.integer)):
-                    continue
-                if k == "system" and isinstance(v, (list, tuple)):
-                    for i in _EXUDYN_SYSTEM_STATE:
-                        if i < len(v) and np.size(v[i]) > 0:
-                            fields.append(((k, i), np.shape(v[i]), int(np.size(v[i]))))
-                    continue
-                a = np.asarray(v) if isinstance(v, (float, np.floating, np.ndarray, list, tuple)) else None
-                if a is not None and a.dtype != object and np.issubdtype(a.dtype, np.floating):
-                    fields.append((k, a.shape, int(a.size)))
-            return ("dict" if isinstance(s, Mapping) else "object"), fields
-        if isinstance(s, (tuple, list)):
-            return "sequence", [(i, np.asarray(v).shape, int(np.asarray(v).size)) for i, v in enumerate(s)]
-        raise TypeError(
-            f"cannot linearize a plant whose get_state() returns {type(s).__name__}: "
-            "return an array or a dict of arrays")
-
-    def to_vector(self, s: Any) -> np.ndarray:
-        """State -> flat vector (copies)."""
-        if self.kind == "array":
-            return np.asarray(s, dtype=float).ravel().copy()
-        if self.kind in ("dict", "object"):
-            d = s if self.kind == "dict" else vars(s)
-            parts = [np.asarray(d[k[0]][k[1]] if isinstance(k, tuple) else d[k], dtype=float).ravel()
-                     for k, _, _ in self.fields]
-        else:
-            parts = [np.asarray(s[i], dtype=float).ravel() for i, _, _ in self.fields]
-        return np.concatenate(parts) if parts else np.zeros(0)
-
-    def from_vector(self, x: np.ndarray) -> Any:
-        """Flat vector -> a new state object shaped like the template."""
-        x = np.asarray(x, dtype=float)
-        if x.size != self.size:
-            raise ValueError(f"state vector has {x.size} entries, expected {self.size}")
-        if self.kind == "array":
-            return x.reshape(self.fields[0][1]).astype(self.template.dtype, copy=True)
-        chunks, i = [], 0
-        for _, shape, n in self.fields:
-            chunks.append(x[i:i + n].reshape(shape) if shape != () else float(x[i]))
-            i += n
-        if self.kind == "sequence":
-            out = list(self.template)
-            for (k, _, _), c in zip(self.fields, chunks):
-                out[k] = np.array(c) if np.ndim(c) else c
-            return type(self.template)(out) if isinstance(self.template, tuple) else out
-        import copy
-        new = copy.deepcopy(self.template)
-        d = new if self.kind == "dict" else vars(new)
-        for (k, _, _), c in zip(self.fields, chunks):
-            if isinstance(k, tuple):
-                d[k[0]][k[1]] = np.array(c, dtype=float)
-            else:
-                d[k] = np.array(c) if np.ndim(c) else c
-        return new
-
-
-# --------------------------------------------------------------------------------------
-# plant
-# --------------------------------------------------------------------------------------
 def _measure_vector(m: Mapping[str, np.ndarray], spec: Sequence[tuple[str, int]],
                     R0: np.ndarray | None) -> np.ndarray:
     parts = []
@@ -335,7 +199,6 @@ def _continuous_from_step(Phi: np.ndarray, Gam: np.ndarray, delta: float) -> tup
 
 #: Plant linearization methods of :func:`linearize_plant`.
 PLANT_METHODS = ("auto", "one-step", "continuous")
-
 
 def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: float | None = None,
                     eps_x: float = 1e-6, eps_u: float | None = None,
@@ -470,7 +333,7 @@ def _linearize_one_step(plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, check
     if check:
         Phi2, Gam2, _ = _plant_fd(plant, codec, s0, x0, u0, 2 * delta, ex, eu, spec, R0, False)
         A2, _ = _continuous_from_step(Phi2[np.ix_(kept, kept)], Gam2[kept, :], 2 * delta)
-        rel = _eig_rel_change(np.linalg.eigvals(A), np.linalg.eigvals(A2))
+        rel = eig_rel_change(np.linalg.eigvals(A), np.linalg.eigvals(A2))
     return A, B, Ck, Pk, Gk, kept, xdot0, rel, "one-step"
 
 
@@ -485,7 +348,7 @@ def _linearize_rates(plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, check):
         rel = float("nan")
         if check:  # FD step x10: truncation and rounding of the differences
             A2, _, _ = rates.jacobians(x0, u0, 10 * ex, 10 * eu, spec, R0, outputs=False)
-            rel = _eig_rel_change(np.linalg.eigvals(A), np.linalg.eigvals(A2[np.ix_(kept, kept)]))
+            rel = eig_rel_change(np.linalg.eigvals(A), np.linalg.eigvals(A2[np.ix_(kept, kept)]))
     finally:
         plant.set_state(s0)
     Pk = sla.expm(A * delta)
@@ -499,31 +362,6 @@ def _implicit_solver(plant: Any) -> bool:
     if getattr(opts, "solver", None) == "generalized_alpha":
         return True
     return "Implicit" in type(getattr(plant, "solver", None)).__name__
-
-
-def skew(w: np.ndarray) -> np.ndarray:
-    """Cross-product matrix ``[w]x``."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def right_jacobian_inverse(psi: np.ndarray) -> np.ndarray:
-    """Inverse right Jacobian of SO(3) at the rotation vector ``psi``.
-
-    For ``R = exp([psi]x)`` and ``R' = R [omega]x`` (body-frame angular velocity),
-    ``psi' = Jr(psi)^-1 omega`` with
-    ``Jr^-1 = I + [psi]x / 2 + (1/th^2 - sin th / (2 th (1 - cos th))) [psi]x^2``, ``th = |psi|``
-    (finite for ``th < 2 pi``).
-    """
-    psi = np.asarray(psi, dtype=float).ravel()
-    th = float(np.linalg.norm(psi))
-    S = skew(psi)
-    if th < 1e-4:
-        c = 1.0 / 12.0 + th ** 2 / 720.0
-    else:
-        if th > 2 * np.pi - 1e-6:
-            raise ArithmeticError(f"rotation vector of norm {th:.6g} at the 2 pi singularity")
-        c = 1.0 / th ** 2 - np.sin(th) / (2.0 * th * (1.0 - np.cos(th)))
-    return np.eye(3) + 0.5 * S + c * (S @ S)
 
 
 class ExudynODE2Rates:
@@ -637,182 +475,3 @@ class ExudynODE2Rates:
             du[j] = eu[j]
             B[:, j] = (self.rate(x0, u0 + du) - self.rate(x0, u0 - du)) / (2 * eu[j])
         return A, B, C
-
-
-def _eig_rel_change(e1: np.ndarray, e2: np.ndarray) -> float:
-    """Largest distance from each eigenvalue of e1 to its nearest in e2, relative for |lam| > 1 s^-1."""
-    e2 = np.asarray(e2)
-    worst = 0.0
-    for lam in e1:
-        d = np.min(np.abs(e2 - lam))
-        worst = max(worst, d / max(abs(lam), 1.0))
-    return float(worst)
-
-
-# --------------------------------------------------------------------------------------
-# controller
-# --------------------------------------------------------------------------------------
-class SampledController(Protocol):
-    """What :func:`linearize_controller` needs from a sampled controller (e.g. the FMU).
-
-    ``inputs`` / ``outputs`` map base names to sizes.  ``set_input(name, values)``,
-    ``get_output(name) -> array``, ``do_step(t, h)``, ``get_state() -> token``,
-    ``set_state(token)``.  :class:`cosim.linear_fmu.FmuController` implements it with fmpy.
-    """
-
-    inputs: dict[str, int]
-    outputs: dict[str, int]
-
-    def set_input(self, name: str, values: np.ndarray) -> None: ...
-    def get_input(self, name: str) -> np.ndarray: ...
-    def get_output(self, name: str) -> np.ndarray: ...
-    def do_step(self, t: float, h: float) -> None: ...
-    def get_state(self) -> Any: ...
-    def set_state(self, token: Any) -> None: ...
-
-
-@dataclass
-class ControllerLinearization:
-    """A linearized sampled controller.
-
-    Attributes
-    ----------
-    sys
-        Continuous ``control.StateSpace``: inputs the FMU inputs (feedback first, then
-        references), outputs ``tau[i]``; states ``z[j]`` (the servo integrals) if found.
-    D
-        ``d tau / d u``, (nq, nu).
-    Cz
-        ``d tau / d z``, (nq, nz) (``nz = 0`` when ``kI = 0``).
-    Ez
-        ``d z' / d u``, (nz, nu).
-    input_groups
-        Input base name -> slice into ``sys.inputs``.
-    extra
-        Output name -> (d output / d u) for the other probed outputs (``f_int``, ``y_est``, ...).
-    """
-
-    sys: ct.StateSpace
-    D: np.ndarray
-    Cz: np.ndarray
-    Ez: np.ndarray
-    u0: np.ndarray
-    tau0: np.ndarray
-    input_groups: dict[str, slice]
-    extra: dict[str, np.ndarray] = field(default_factory=dict)
-
-    def discrete(self, H: float, name: str = "ctrl") -> ct.StateSpace:
-        """The sampled controller at macro step ``H``: ``z_{k+1} = z_k + H Ez u_k``."""
-        s = self.sys
-        nz = self.Cz.shape[1]
-        return ct.ss(np.eye(nz), H * self.Ez, self.Cz, self.D, H, inputs=s.input_labels,
-                     outputs=s.output_labels, states=s.state_labels, name=name)
-
-
-def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
-                         feedback: Sequence[str] = ("q", "qd", "f"),
-                         references: Sequence[str] = ("q_ref", "y_ref", "F_ref", "f_int_ref"),
-                         output: str = "tau", integral_input: str = "f_int_ref",
-                         integral_output: str = "f_int", extra_outputs: Sequence[str] = ("f_int", "y_est", "yd_est"),
-                         eps: float = 1e-6, integral_tol: float = 1e-9,
-                         name: str = "ctrl") -> ControllerLinearization:
-    """Linearize a sampled controller around its current inputs and internal state.
-
-    Parameters
-    ----------
-    ctrl
-        A :class:`SampledController` with the operating-point inputs set.  Its state
-        is restored after every probe and on return.
-    t0, h
-        Time and step of the probing ``doStep`` calls (``h`` only moves the integral).
-    feedback, references
-        Input base names, feedback inputs (connected to the plant) first.
-    output
-        The output whose derivatives are wanted (``tau``).
-    integral_input, integral_output
-        The servo reference (``f_int_ref``) and the measured quantity it is compared
-        with (``f_int``): ``z' = integral_input - integral_output``.
-    extra_outputs
-        Other outputs to differentiate (for mode labelling).
-    eps
-        Relative input perturbation ``eps * max(1, |u_i|)``.
-    integral_tol
-        Integral gains below ``integral_tol * max|D|`` are taken as zero (no states).
-
-    Returns
-    -------
-    ControllerLinearization
-    """
-    names = [n for n in (*feedback, *references) if n in ctrl.inputs]
-    missing = [n for n in feedback if n not in ctrl.inputs]
-    if missing:
-        raise KeyError(f"controller has no input(s) {missing}; inputs are {sorted(ctrl.inputs)}")
-    if output not in ctrl.outputs:
-        raise KeyError(f"controller has no output {output!r}; outputs are {sorted(ctrl.outputs)}")
-    groups, u_labels, u0_parts = {}, [], []
-    for n in names:
-        k = ctrl.inputs[n]
-        groups[n] = slice(len(u_labels), len(u_labels) + k)
-        u_labels += labels(n, k)
-        u0_parts.append(np.asarray(ctrl.get_input(n), dtype=float).ravel())
-    u0 = np.concatenate(u0_parts)
-    extras = [o for o in extra_outputs if o in ctrl.outputs]
-    token = ctrl.get_state()
-
-    def set_all(u):
-        for n in names:
-            ctrl.set_input(n, u[groups[n]])
-
-    def one(u, two_steps=False):
-        ctrl.set_state(token)
-        set_all(u)
-        ctrl.do_step(t0, h)
-        out = np.asarray(ctrl.get_output(output), dtype=float).ravel().copy()
-        ext = {o: np.asarray(ctrl.get_output(o), dtype=float).ravel().copy() for o in extras}
-        if two_steps:
-            set_all(u0)
-            ctrl.do_step(t0 + h, h)
-            out2 = np.asarray(ctrl.get_output(output), dtype=float).ravel().copy()
-            return out, ext, out2
-        return out, ext, None
-
-    try:
-        tau0, ext0, _ = one(u0)
-        nu, nq = u0.size, tau0.size
-        D = np.zeros((nq, nu))
-        X = {o: np.zeros((ext0[o].size, nu)) for o in extras}
-        ev = eps * np.maximum(1.0, np.abs(u0))
-        for i in range(nu):
-            du = np.zeros(nu)
-            du[i] = ev[i]
-            tp, ep, _ = one(u0 + du)
-            tm, em, _ = one(u0 - du)
-            D[:, i] = (tp - tm) / (2 * ev[i])
-            for o in extras:
-                X[o][:, i] = (ep[o] - em[o]) / (2 * ev[i])
-        # integral gain: perturb the servo reference in step 1, read tau of step 2
-        Cz = np.zeros((nq, 0))
-        Ez = np.zeros((0, nu))
-        if integral_input in groups:
-            sl = groups[integral_input]
-            npairs = sl.stop - sl.start
-            Cz_full = np.zeros((nq, npairs))
-            for j in range(npairs):
-                du = np.zeros(nu)
-                du[sl.start + j] = ev[sl.start + j]
-                _, _, t2p = one(u0 + du, True)
-                _, _, t2m = one(u0 - du, True)
-                Cz_full[:, j] = (t2p - t2m) / (2 * ev[sl.start + j] * h)
-            if np.max(np.abs(Cz_full), initial=0.0) > integral_tol * max(1.0, np.max(np.abs(D))):
-                if integral_output not in X:
-                    raise KeyError(f"integral state found but output {integral_output!r} is not probed")
-                Cz = Cz_full
-                Ez = -X[integral_output].copy()
-                Ez[:, sl] += np.eye(npairs)
-    finally:
-        ctrl.set_state(token)
-        set_all(u0)
-    nz = Cz.shape[1]
-    sys = ct.ss(np.zeros((nz, nz)), Ez, Cz, D, inputs=u_labels, outputs=labels(output, nq),
-                states=[f"{name}.z[{j}]" for j in range(nz)], name=name)
-    return ControllerLinearization(sys=sys, D=D, Cz=Cz, Ez=Ez, u0=u0, tau0=tau0, input_groups=groups, extra=X)

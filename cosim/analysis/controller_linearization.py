@@ -1,0 +1,242 @@
+"""Linearization of the controller sub-system (the FMU) at an operating point.
+
+    The FMU is the sampled map ``tau_k = g(u_k, z_k)``, ``z_{k+1} = z_k + h e_k``
+    (``z`` the internal-force servo integral, ``e = f_int_ref - f_int``).  With the FMU
+    state saved and restored around every probe (``getFMUstate`` / ``setFMUstate``),
+    ``D = dg/du`` comes from one ``doStep`` per perturbed input, and the dependence on
+    the integral from two: perturb ``f_int_ref`` in the first step (it moves ``z`` by
+    ``h de``) and read the second step's ``tau`` with nominal inputs.  As a continuous
+    system the controller is the static gain ``D`` plus, when that probe finds a
+    non-zero gain (``kI > 0``), one integrator per pair: ``z' = f_int_ref - f_int(u)``.
+
+:class:`FmuController` adapts a :class:`cosim.fmu_io.ControllerFMU` to :class:`SampledController`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Protocol, Sequence
+
+import numpy as np
+
+import control as ct
+
+from .signals import labels
+
+__all__ = ['SampledController', 'ControllerLinearization', 'FmuController', 'linearize_controller']
+
+
+class SampledController(Protocol):
+    """What :func:`linearize_controller` needs from a sampled controller (e.g. the FMU).
+
+    ``inputs`` / ``outputs`` map base names to sizes.  ``set_input(name, values)``,
+    ``get_output(name) -> array``, ``do_step(t, h)``, ``get_state() -> token``,
+    ``set_state(token)``.  :class:`FmuController` implements it with fmpy.
+    """
+
+    inputs: dict[str, int]
+    outputs: dict[str, int]
+
+    def set_input(self, name: str, values: np.ndarray) -> None: ...
+    def get_input(self, name: str) -> np.ndarray: ...
+    def get_output(self, name: str) -> np.ndarray: ...
+    def do_step(self, t: float, h: float) -> None: ...
+    def get_state(self) -> Any: ...
+    def set_state(self, token: Any) -> None: ...
+
+
+@dataclass
+class ControllerLinearization:
+    """A linearized sampled controller.
+
+    Attributes
+    ----------
+    sys
+        Continuous ``control.StateSpace``: inputs the FMU inputs (feedback first, then
+        references), outputs ``tau[i]``; states ``z[j]`` (the servo integrals) if found.
+    D
+        ``d tau / d u``, (nq, nu).
+    Cz
+        ``d tau / d z``, (nq, nz) (``nz = 0`` when ``kI = 0``).
+    Ez
+        ``d z' / d u``, (nz, nu).
+    input_groups
+        Input base name -> slice into ``sys.inputs``.
+    extra
+        Output name -> (d output / d u) for the other probed outputs (``f_int``, ``y_est``, ...).
+    """
+
+    sys: ct.StateSpace
+    D: np.ndarray
+    Cz: np.ndarray
+    Ez: np.ndarray
+    u0: np.ndarray
+    tau0: np.ndarray
+    input_groups: dict[str, slice]
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def discrete(self, H: float, name: str = "ctrl") -> ct.StateSpace:
+        """The sampled controller at macro step ``H``: ``z_{k+1} = z_k + H Ez u_k``."""
+        s = self.sys
+        nz = self.Cz.shape[1]
+        return ct.ss(np.eye(nz), H * self.Ez, self.Cz, self.D, H, inputs=s.input_labels,
+                     outputs=s.output_labels, states=s.state_labels, name=name)
+
+
+def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
+                         feedback: Sequence[str] = ("q", "qd", "f"),
+                         references: Sequence[str] = ("q_ref", "y_ref", "F_ref", "f_int_ref"),
+                         output: str = "tau", integral_input: str = "f_int_ref",
+                         integral_output: str = "f_int", extra_outputs: Sequence[str] = ("f_int", "y_est", "yd_est"),
+                         eps: float = 1e-6, integral_tol: float = 1e-9,
+                         name: str = "ctrl") -> ControllerLinearization:
+    """Linearize a sampled controller around its current inputs and internal state.
+
+    Parameters
+    ----------
+    ctrl
+        A :class:`SampledController` with the operating-point inputs set.  Its state
+        is restored after every probe and on return.
+    t0, h
+        Time and step of the probing ``doStep`` calls (``h`` only moves the integral).
+    feedback, references
+        Input base names, feedback inputs (connected to the plant) first.
+    output
+        The output whose derivatives are wanted (``tau``).
+    integral_input, integral_output
+        The servo reference (``f_int_ref``) and the measured quantity it is compared
+        with (``f_int``): ``z' = integral_input - integral_output``.
+    extra_outputs
+        Other outputs to differentiate (for mode labelling).
+    eps
+        Relative input perturbation ``eps * max(1, |u_i|)``.
+    integral_tol
+        Integral gains below ``integral_tol * max|D|`` are taken as zero (no states).
+
+    Returns
+    -------
+    ControllerLinearization
+    """
+    names = [n for n in (*feedback, *references) if n in ctrl.inputs]
+    missing = [n for n in feedback if n not in ctrl.inputs]
+    if missing:
+        raise KeyError(f"controller has no input(s) {missing}; inputs are {sorted(ctrl.inputs)}")
+    if output not in ctrl.outputs:
+        raise KeyError(f"controller has no output {output!r}; outputs are {sorted(ctrl.outputs)}")
+    groups, u_labels, u0_parts = {}, [], []
+    for n in names:
+        k = ctrl.inputs[n]
+        groups[n] = slice(len(u_labels), len(u_labels) + k)
+        u_labels += labels(n, k)
+        u0_parts.append(np.asarray(ctrl.get_input(n), dtype=float).ravel())
+    u0 = np.concatenate(u0_parts)
+    extras = [o for o in extra_outputs if o in ctrl.outputs]
+    token = ctrl.get_state()
+
+    def set_all(u):
+        for n in names:
+            ctrl.set_input(n, u[groups[n]])
+
+    def one(u, two_steps=False):
+        ctrl.set_state(token)
+        set_all(u)
+        ctrl.do_step(t0, h)
+        out = np.asarray(ctrl.get_output(output), dtype=float).ravel().copy()
+        ext = {o: np.asarray(ctrl.get_output(o), dtype=float).ravel().copy() for o in extras}
+        if two_steps:
+            set_all(u0)
+            ctrl.do_step(t0 + h, h)
+            out2 = np.asarray(ctrl.get_output(output), dtype=float).ravel().copy()
+            return out, ext, out2
+        return out, ext, None
+
+    try:
+        tau0, ext0, _ = one(u0)
+        nu, nq = u0.size, tau0.size
+        D = np.zeros((nq, nu))
+        X = {o: np.zeros((ext0[o].size, nu)) for o in extras}
+        ev = eps * np.maximum(1.0, np.abs(u0))
+        for i in range(nu):
+            du = np.zeros(nu)
+            du[i] = ev[i]
+            tp, ep, _ = one(u0 + du)
+            tm, em, _ = one(u0 - du)
+            D[:, i] = (tp - tm) / (2 * ev[i])
+            for o in extras:
+                X[o][:, i] = (ep[o] - em[o]) / (2 * ev[i])
+        # integral gain: perturb the servo reference in step 1, read tau of step 2
+        Cz = np.zeros((nq, 0))
+        Ez = np.zeros((0, nu))
+        if integral_input in groups:
+            sl = groups[integral_input]
+            npairs = sl.stop - sl.start
+            Cz_full = np.zeros((nq, npairs))
+            for j in range(npairs):
+                du = np.zeros(nu)
+                du[sl.start + j] = ev[sl.start + j]
+                _, _, t2p = one(u0 + du, True)
+                _, _, t2m = one(u0 - du, True)
+                Cz_full[:, j] = (t2p - t2m) / (2 * ev[sl.start + j] * h)
+            if np.max(np.abs(Cz_full), initial=0.0) > integral_tol * max(1.0, np.max(np.abs(D))):
+                if integral_output not in X:
+                    raise KeyError(f"integral state found but output {integral_output!r} is not probed")
+                Cz = Cz_full
+                Ez = -X[integral_output].copy()
+                Ez[:, sl] += np.eye(npairs)
+    finally:
+        ctrl.set_state(token)
+        set_all(u0)
+    nz = Cz.shape[1]
+    sys = ct.ss(np.zeros((nz, nz)), Ez, Cz, D, inputs=u_labels, outputs=labels(output, nq),
+                states=[f"{name}.z[{j}]" for j in range(nz)], name=name)
+    return ControllerLinearization(sys=sys, D=D, Cz=Cz, Ez=Ez, u0=u0, tau0=tau0, input_groups=groups, extra=X)
+
+
+class FmuController:
+    """:class:`SampledController` over a :class:`cosim.fmu_io.ControllerFMU`.
+
+    FMU state save/restore with fmpy's ``getFMUstate`` / ``setFMUstate`` (FMI 2) or
+    ``getFMUState`` / ``setFMUState`` (FMI 3).
+    """
+
+    def __init__(self, fmu: Any, inputs: Mapping[str, np.ndarray], outputs: Sequence[str]) -> None:
+        self.fmu = fmu
+        self._u = {k: np.array(v, dtype=float) for k, v in inputs.items()}
+        self.inputs = {k: v.size for k, v in self._u.items()}
+        self.outputs = {k: fmu.size(k) for k in outputs}
+        self._states: list[Any] = []
+        f = fmu.fmu  # fmpy: getFMUstate (FMI 2) / getFMUState (FMI 3)
+        self._get = getattr(f, "getFMUstate", None) or f.getFMUState
+        self._set = getattr(f, "setFMUstate", None) or f.setFMUState
+        self._free = getattr(f, "freeFMUstate", None) or f.freeFMUState
+
+    def set_input(self, name: str, values: np.ndarray) -> None:
+        v = np.asarray(values, dtype=float).ravel()
+        self.fmu.set_values(name, v)
+        self._u[name] = v.copy()
+
+    def get_input(self, name: str) -> np.ndarray:
+        return self._u[name].copy()
+
+    def get_output(self, name: str) -> np.ndarray:
+        return np.array(self.fmu.get_values(name), dtype=float)
+
+    def do_step(self, t: float, h: float) -> None:
+        self.fmu.do_step(t, h)
+
+    def get_state(self) -> Any:
+        s = self._get()
+        self._states.append(s)
+        return (s, {k: v.copy() for k, v in self._u.items()})
+
+    def set_state(self, token: Any) -> None:
+        s, u = token
+        self._set(s)
+        self._u = {k: v.copy() for k, v in u.items()}
+
+    def free_states(self) -> None:
+        for s in self._states:
+            try:
+                self._free(s)
+            except Exception:  # noqa: BLE001
+                pass
+        self._states.clear()
