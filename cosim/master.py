@@ -24,13 +24,14 @@ import math
 import sys
 import time as _time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from .connections import FMU_MONITOR, FMU_TO_PLANT, MASTER_TO_FMU, ConnectionTable
 from .fmu_io import ControllerFMU, FMUError
 from .profiles import SignalProfile
+from .protocols import CoSimFMU, Plant
 from .results import Channel, Recorder, Result, element_labels
 from .rotations import euler_xyz, rotation_angle
 from .scenario import DISTURBANCE_SIGNALS, REFERENCE_SIGNALS, Scenario, ScenarioError, load_scenario
@@ -59,7 +60,7 @@ def default_fmu_path(robot: str, fmi_version: int) -> Path:
     return Path(fmu_path(Path(robot).stem if robot.endswith(".urdf") else robot, fmi_version))
 
 
-def initialize_controller(fmu: Any, scenario: Scenario, table: ConnectionTable, refs: Mapping[str, SignalProfile],
+def initialize_controller(fmu: CoSimFMU, scenario: Scenario, table: ConnectionTable, refs: Mapping[str, SignalProfile],
                           measurement: Mapping[str, np.ndarray], u: np.ndarray, y: np.ndarray, t0: float) -> None:
     """Start the controller FMU as every run does: the one start-up sequence of the master.
 
@@ -120,8 +121,9 @@ class CoSimulation:
         :class:`~cosim.fmu_io.ControllerFMU`.
     """
 
-    def __init__(self, scenario: Scenario, fmu: str | Path | None = None, plant_factory: Any = None,
-                 progress: bool = False, fmu_factory: Any = None) -> None:
+    def __init__(self, scenario: Scenario, fmu: str | Path | None = None,
+                 plant_factory: Callable[..., Plant] | None = None, progress: bool = False,
+                 fmu_factory: Callable[[Path, int], CoSimFMU] | None = None) -> None:
         from fmu_controller.robot import load_robot
 
         self.scenario = scenario
@@ -137,7 +139,7 @@ class CoSimulation:
         self.progress = progress
 
     # ------------------------------------------------------------------ helpers
-    def _build_plant(self, disturbance: Any = None) -> Any:
+    def _build_plant(self, disturbance: Any = None) -> Plant:
         sc = self.scenario
         if "disturbance" in sc.plant:
             raise ScenarioError(f"{sc.source}: 'plant.disturbance' is set by the master: declare it as "
@@ -394,7 +396,8 @@ class CoSimulation:
 
 def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], out_dir: str | Path | None = None, *,
                  fmu: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
-                 progress: bool = False, plots: bool = True, plant_factory: Any = None, fmu_factory: Any = None,
+                 progress: bool = False, plots: bool = True, plant_factory: Callable[..., Plant] | None = None,
+                 fmu_factory: Callable[[Path, int], CoSimFMU] | None = None,
                  **kwargs: Any) -> Result:
     """Run a scenario and (optionally) write its results.
 

@@ -55,6 +55,26 @@ def _rotvec(R: np.ndarray) -> np.ndarray:
     return w * (ang / (2.0 * math.sin(ang)))
 
 
+def right_jacobian_inverse(psi: np.ndarray) -> np.ndarray:
+    """Inverse right Jacobian of SO(3) at the rotation vector ``psi`` (for :meth:`Plant.state_rate`).
+
+    For ``R = exp([psi]x)`` and ``R' = R [omega]x`` (body-frame angular velocity),
+    ``psi' = Jr(psi)^-1 omega`` with
+    ``Jr^-1 = I + [psi]x / 2 + (1/th^2 - sin th / (2 th (1 - cos th))) [psi]x^2``, ``th = |psi|``
+    (finite for ``th < 2 pi``).
+    """
+    psi = np.asarray(psi, dtype=float).ravel()
+    th = float(np.linalg.norm(psi))
+    S = np.array([[0.0, -psi[2], psi[1]], [psi[2], 0.0, -psi[0]], [-psi[1], psi[0], 0.0]])
+    if th < 1e-4:
+        c = 1.0 / 12.0 + th ** 2 / 720.0
+    else:
+        if th > 2 * np.pi - 1e-6:
+            raise ArithmeticError(f"rotation vector of norm {th:.6g} at the 2 pi singularity")
+        c = 1.0 / th ** 2 - np.sin(th) / (2.0 * th * (1.0 - np.cos(th)))
+    return np.eye(3) + 0.5 * S + c * (S @ S)
+
+
 def _triangle_frame(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray) -> np.ndarray:
     x = p2 - p1
     x /= np.linalg.norm(x)
@@ -498,6 +518,67 @@ class Plant:
         the plant's time keeping and checks.
         """
         return self._solver
+
+    # ------------------------------------------------------------------ state vector and rate (linear analysis)
+    def state_vector(self) -> np.ndarray:
+        """The dynamic state ``x = (c, v)``: Exudyn's ODE2 coordinates and velocities (a copy).
+
+        The same vector as :class:`cosim.analysis.plant_state.StateCodec` makes of :meth:`get_state`.
+        """
+        sd = self._mbs.systemData
+        return np.concatenate([sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()]).astype(float)
+
+    def state_rate(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The continuous rate ``x' = f(x, tau)`` of :meth:`state_vector`, from Exudyn's equations.
+
+        ``v' = M(c)^-1 r(c, v, tau)`` with Exudyn's mass matrix and ODE2 right-hand side, ``c' = v``
+        except for the rotation coordinates ``psi`` of ``NodeRigidBodyRotVecLG`` nodes (rigid
+        object, beam nodes), whose velocity coordinates are the body-frame angular velocity:
+        ``psi' = Jr(psi_ref + psi)^-1 omega`` (:func:`right_jacobian_inverse`).  No integrator
+        is involved.  The plant's state and torque are restored on return (the generalized-alpha
+        solver is restarted there, as :meth:`set_state` does).
+
+        Raises
+        ------
+        ValueError
+            if ``x`` or ``tau`` has the wrong size.
+        NotImplementedError
+            for systems with algebraic or ODE1 equations, or other Lie-group node types.
+        """
+        mbs, sd, s = self._mbs, self._mbs.systemData, self._solver
+        n = int(s.GetODE2size())
+        x, tau = np.asarray(x, dtype=float).ravel(), np.asarray(tau, dtype=float).ravel()
+        if x.shape != (2 * n,) or tau.shape != (self.nq,):
+            raise ValueError(f"state_rate: x needs {2 * n} entries and tau {self.nq}, got {x.size} and {tau.size}")
+        if s.GetAEsize() or s.GetODE1size():
+            raise NotImplementedError("state_rate covers ODE2 systems without algebraic/ODE1 equations")
+        if getattr(self, "_lie_nodes", None) is None:  # (ODE2 indices of psi, reference psi) per node
+            self._lie_nodes = []
+            for nd in range(sd.NumberOfNodes()):
+                typ = str(mbs.GetNode(nd).get("nodeType", ""))
+                if "LG" in typ and typ != "RigidBodyRotVecLG":
+                    raise NotImplementedError(f"Lie-group node type {typ!r} (node {nd}) is not supported")
+                if typ == "RigidBodyRotVecLG":
+                    ref = np.asarray(mbs.GetNode(nd)["referenceCoordinates"], dtype=float)
+                    self._lie_nodes.append((np.asarray(sd.GetNodeLTGODE2(nd), dtype=int)[3:6], ref[3:6]))
+        saved = sd.GetSystemState()
+        try:
+            sd.SetODE2Coordinates(x[:n])
+            sd.SetODE2Coordinates_t(x[n:])
+            mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
+            M = self._system_mass_matrix()
+            s.ComputeODE2RHS(mbs)
+            r = np.array(s.GetSystemResidual(), dtype=float)[:n]
+        finally:
+            sd.SetSystemState(saved)
+            mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
+            if self.options.solver == "generalized_alpha":
+                self._restart()
+        c, v = x[:n], x[n:]
+        cd = v.copy()
+        for idx, ref in self._lie_nodes:
+            cd[idx] = right_jacobian_inverse(ref + c[idx]) @ v[idx]
+        return np.concatenate([cd, np.linalg.solve(M, r)])
 
     def mass_matrix(self) -> np.ndarray:
         """Joint-space mass matrix ``M(q)`` of the arms at the current state (from Exudyn)."""

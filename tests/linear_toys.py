@@ -4,8 +4,8 @@
     Two "hands" (point masses on a line, joint coordinates ``q``, torques ``tau``) hold an
     object (mass ``mo``) through spring-dampers ``f_i = k d_i + k3 d_i^3 + c d_i'`` with the
     deflection ``d_i = q_i - p - r_i``; ``f_i`` is the force contact ``i`` applies on the object.
-    Classical RK4 with a fixed internal step; the same ``get_state / set_state / step /
-    measure`` contract as the Exudyn plant.
+    Classical RK4 with a fixed internal step; the same contract as the Exudyn plant
+    (:class:`cosim.protocols.Plant`).
 :class:`ToyController`
     A sampled PD joint controller with an internal-force servo (P + I) on the squeeze
     ``f_int = f_1 - f_2``, with the :class:`cosim.analysis.controller_linearization.SampledController`
@@ -79,6 +79,14 @@ class ToyGraspPlant:
         self._qd = np.array(s["qd"], dtype=float)
         self._p = float(s["p"])
         self._pd = float(s["pd"])
+
+    def state_vector(self) -> np.ndarray:
+        """``x = (q, qd, p, pd)``, the order of :meth:`get_state`."""
+        return np.concatenate([self._q, self._qd, [self._p, self._pd]])
+
+    def state_rate(self, x, tau) -> np.ndarray:
+        """The continuous rate :meth:`rhs` (the state is not changed)."""
+        return self.rhs(np.asarray(x, dtype=float), np.asarray(tau, dtype=float))
 
     def measure(self) -> dict:
         f = self.forces(self._q, self._qd, self._p, self._pd)
@@ -175,11 +183,12 @@ class ToyController:
         self._tau, self._fint, self._u = tau.copy(), fint.copy(), copy.deepcopy(u)
 
 
-def toy_cosim(plant, ctrl, H: float, t_end: float, order: str = "gauss-seidel", refs=None):
+def toy_cosim(plant, ctrl, H: float, t_end: float, order: str = "gauss-seidel", refs=None, partial: bool = False):
     """Run a fixed-step co-simulation; returns (t, Y) with Y rows (q, qd, f) at the macro steps.
 
-    Raises ``RuntimeError`` from the plant on divergence.  ``refs`` maps reference
-    input names to constant values (set once).
+    The plant raises ``RuntimeError`` on divergence (a state entry beyond 1e6); with ``partial``
+    the run stops there and returns the rows up to the last finite measurement instead.
+    ``refs`` maps reference input names to constant values (set once).
     """
     if order not in ("gauss-seidel", "jacobi"):
         raise ValueError(f"order must be 'gauss-seidel' or 'jacobi', got {order!r}")
@@ -203,5 +212,10 @@ def toy_cosim(plant, ctrl, H: float, t_end: float, order: str = "gauss-seidel", 
             tau_prev = tau
         else:
             tau_use = tau
-        plant.step(tau_use, H)
+        try:
+            plant.step(tau_use, H)
+        except RuntimeError:
+            if not partial:
+                raise
+            return ts[:k + 1], Y[:k + 1]
     return ts, Y

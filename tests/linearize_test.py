@@ -4,6 +4,7 @@ Oracles: the analytic Jacobians of the toy plant/controller (tests/linear_toys.p
 nonlinear Exudyn plant itself (one-step prediction), and the structure of the servo
 integral of the real FMU (d tau / d z = (kI / kP) d tau / d f_int_ref).
 """
+import exudyn as exu
 import numpy as np
 import pytest
 
@@ -92,51 +93,53 @@ def test_phi1_and_rotation_vector():
 
 
 # ---------------------------------------------------------------- the real plant and FMU
+def _prediction_error(truth, lp, tau0, scale, seed, H):
+    """Relative error of the linear model's zero-order-hold prediction over ``H`` against the plant ``truth``.
+
+    A random state perturbation (``scale`` on the kept components) and torque perturbation (1e-2 N m)
+    from the current state of ``truth``; the state of ``truth`` is restored.
+    """
+    import scipy.linalg as sla
+    s0 = truth.get_state()
+    codec = StateCodec(s0)
+    x0 = codec.to_vector(s0)
+    rng = np.random.default_rng(seed)
+    dx = np.zeros_like(x0)
+    dx[lp.kept] = scale * rng.standard_normal(lp.kept.size)
+    du = 1e-2 * rng.standard_normal(len(tau0))
+    truth.step(tau0, H)
+    xn = codec.to_vector(truth.get_state())
+    truth.set_state(codec.from_vector(x0 + dx))
+    truth.step(tau0 + du, H)
+    xp = codec.to_vector(truth.get_state())
+    truth.set_state(s0)
+    A, B = lp.sys.A, lp.sys.B
+    pred = sla.expm(A * H) @ dx[lp.kept] + H * phi1(A * H) @ B @ du
+    actual = (xp - xn)[lp.kept]
+    return np.linalg.norm(pred - actual) / np.linalg.norm(actual)
+
+
 @pytest.fixture(scope="module")
 def exudyn_plant():
-    pytest.importorskip("exudyn")
     from plant_exudyn import build_plant
     return build_plant("two_arm_humanoid", "two_hand")
 
 
 def test_exudyn_plant_linearization_predicts_a_step(exudyn_plant):
     """The linear model's one-step prediction matches the nonlinear plant for a small perturbation."""
-    import scipy.linalg as sla
     p = exudyn_plant
     tau0 = np.zeros(p.nq)
     lp = linearize_plant(p, tau0)
     assert lp.sys.nstates == 40  # 14 joints + 6 object coordinates, positions and velocities
     assert lp.eig_rel_change < 0.05  # doubling delta moves no eigenvalue by more than 5 %
-    s0 = p.get_state()
-    codec = StateCodec(s0)
-    x0 = codec.to_vector(s0)
-    rng = np.random.default_rng(1)
-    dx = np.zeros_like(x0)
-    dx[lp.kept] = 1e-5 * rng.standard_normal(lp.kept.size)
-    du = 1e-2 * rng.standard_normal(p.nq)
-    H = 2e-3
-    p.step(tau0, H)
-    xn = codec.to_vector(p.get_state())
-    p.set_state(codec.from_vector(x0 + dx))
-    p.step(tau0 + du, H)
-    xp = codec.to_vector(p.get_state())
-    p.set_state(s0)
-    A, B = lp.sys.A, lp.sys.B
-    Phi = sla.expm(A * H)
-    Gam = H * phi1(A * H) @ B
-    pred = Phi @ dx[lp.kept] + Gam @ du
-    actual = (xp - xn)[lp.kept]
-    assert np.linalg.norm(pred - actual) < 0.02 * np.linalg.norm(actual)
+    assert _prediction_error(p, lp, tau0, 1e-5, seed=1, H=2e-3) < 0.02
 
 
 @pytest.fixture(scope="module")
 def fmu_op():
     from cosim.analysis.controller_linearization import FmuController
     from cosim.analysis.operating_point import operating_point
-    try:
-        op = operating_point("paper-position-only", {"simulation.fmi_version": 2, "controller.kI": 0.5})
-    except Exception as exc:  # pragma: no cover - FMU not buildable here
-        pytest.skip(f"controller FMU not available: {exc}")
+    op = operating_point("paper-position-only", {"simulation.fmi_version": 2, "controller.kI": 0.5})
     yield op, FmuController(op.fmu, op.inputs(), ["tau", "f_int", "y_est", "yd_est"])
     op.close()
 
@@ -163,10 +166,7 @@ def test_fmi2_and_fmi3_linearizations_agree():
     from cosim.analysis.operating_point import operating_point
     D = {}
     for v in (2, 3):
-        try:
-            op = operating_point("paper-position-only", {"simulation.fmi_version": v})
-        except Exception as exc:  # pragma: no cover - FMU not buildable here
-            pytest.skip(f"FMI {v} FMU not available: {exc}")
+        op = operating_point("paper-position-only", {"simulation.fmi_version": v})
         try:
             ctrl = FmuController(op.fmu, op.inputs(), ["tau", "f_int"])
             D[v] = linearize_controller(ctrl, 0.0, op.scenario.macro_step).D
@@ -181,7 +181,7 @@ def test_fmi2_and_fmi3_linearizations_agree():
 def test_right_jacobian_inverse_matches_rotation_composition(psi):
     """psi' for R' = R [w]x, oracle: scipy's exp/log of R exp(h w), central difference in h."""
     from scipy.spatial.transform import Rotation
-    from cosim.analysis.plant_linearization import right_jacobian_inverse
+    from plant_exudyn.plant import right_jacobian_inverse
     psi, w, h = np.array(psi), np.array([0.3, -0.2, 0.5]), 1e-6
     R = Rotation.from_rotvec(psi)
     fd = ((R * Rotation.from_rotvec(h * w)).as_rotvec() - (R * Rotation.from_rotvec(-h * w)).as_rotvec()) / (2 * h)
@@ -189,8 +189,7 @@ def test_right_jacobian_inverse_matches_rotation_composition(psi):
 
 
 def test_exudyn_lie_group_velocity_is_body_angular_velocity(exudyn_plant):
-    """The convention ExudynODE2Rates relies on: ODE2 velocity of the object rotation = body-frame omega."""
-    import exudyn as exu
+    """The convention Plant.state_rate relies on: ODE2 velocity of the object rotation = body-frame omega."""
     p = exudyn_plant
     s0 = p.get_state()
     st = {**s0, "system": [np.array(a) for a in s0["system"]]}
@@ -232,7 +231,6 @@ def test_continuous_and_one_step_agree_on_the_rk4_plant(exudyn_plant):
 
 def test_one_step_converges_to_continuous_with_the_internal_step():
     """The one-step model is the model of the integrated plant: it tends to the continuous one as h -> 0."""
-    pytest.importorskip("exudyn")
     from plant_exudyn import build_plant
     from cosim.analysis.numerics import eig_rel_change
     errs = []
@@ -248,7 +246,6 @@ def test_one_step_converges_to_continuous_with_the_internal_step():
 
 @pytest.fixture(scope="module")
 def flexible_plant():
-    pytest.importorskip("exudyn")
     from plant_exudyn import build_plant
     return build_plant("two_arm_humanoid", "two_hand", object="flexible", solver="generalized_alpha")
 
@@ -270,28 +267,11 @@ def test_flexible_plant_one_step_fails_auto_uses_continuous(flexible_plant):
 
 def test_continuous_model_predicts_the_flexible_plant(flexible_plant):
     """Zero-order-hold prediction over 1 ms vs the nonlinear plant (generalized-alpha at a 10 us step)."""
-    import scipy.linalg as sla
     from plant_exudyn import build_plant
     p = flexible_plant
     tau0 = np.zeros(p.nq)
     lp = linearize_plant(p, tau0, check=False)
     fine = build_plant("two_arm_humanoid", "two_hand", object="flexible", solver="generalized_alpha", step_size=1e-5)
-    s0 = fine.get_state()
-    codec = StateCodec(s0)
-    x0 = codec.to_vector(s0)
-    rng = np.random.default_rng(2)
-    dx = np.zeros_like(x0)
-    dx[lp.kept] = 1e-6 * rng.standard_normal(lp.kept.size)
-    du = 1e-2 * rng.standard_normal(p.nq)
-    H = 1e-3
-    fine.step(tau0, H)
-    xn = codec.to_vector(fine.get_state())
-    fine.set_state(codec.from_vector(x0 + dx))
-    fine.step(tau0 + du, H)
-    xp = codec.to_vector(fine.get_state())
-    A, B = lp.sys.A, lp.sys.B
-    pred = sla.expm(A * H) @ dx[lp.kept] + H * phi1(A * H) @ B @ du
-    actual = (xp - xn)[lp.kept]
-    err = np.linalg.norm(pred - actual) / np.linalg.norm(actual)
+    err = _prediction_error(fine, lp, tau0, 1e-6, seed=2, H=1e-3)
     print(f"flexible plant, 1 ms prediction error {err:.4f}")
     assert err < 0.03

@@ -9,39 +9,25 @@
     system the controller is the static gain ``D`` plus, when that probe finds a
     non-zero gain (``kI > 0``), one integrator per pair: ``z' = f_int_ref - f_int(u)``.
 
-:class:`FmuController` adapts a :class:`cosim.fmu_io.ControllerFMU` to :class:`SampledController`.
+:class:`FmuController` adapts a :class:`cosim.fmu_io.ControllerFMU` to :class:`~cosim.protocols.SampledController`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Protocol, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
 import control as ct
 
+from ..protocols import SampledController
+from .numerics import central_differences
 from .signals import labels
 
-__all__ = ['SampledController', 'ControllerLinearization', 'FmuController', 'linearize_controller']
+if TYPE_CHECKING:
+    from ..fmu_io import ControllerFMU
 
-
-class SampledController(Protocol):
-    """What :func:`linearize_controller` needs from a sampled controller (e.g. the FMU).
-
-    ``inputs`` / ``outputs`` map base names to sizes.  ``set_input(name, values)``,
-    ``get_output(name) -> array``, ``do_step(t, h)``, ``get_state() -> token``,
-    ``set_state(token)``.  :class:`FmuController` implements it with fmpy.
-    """
-
-    inputs: dict[str, int]
-    outputs: dict[str, int]
-
-    def set_input(self, name: str, values: np.ndarray) -> None: ...
-    def get_input(self, name: str) -> np.ndarray: ...
-    def get_output(self, name: str) -> np.ndarray: ...
-    def do_step(self, t: float, h: float) -> None: ...
-    def get_state(self) -> Any: ...
-    def set_state(self, token: Any) -> None: ...
+__all__ = ['ControllerLinearization', 'FmuController', 'linearize_controller']
 
 
 @dataclass
@@ -94,7 +80,7 @@ def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
     Parameters
     ----------
     ctrl
-        A :class:`SampledController` with the operating-point inputs set.  Its state
+        A :class:`~cosim.protocols.SampledController` with the operating-point inputs set.  Its state
         is restored after every probe and on return.
     t0, h
         Time and step of the probing ``doStep`` calls (``h`` only moves the integral).
@@ -152,17 +138,14 @@ def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
     try:
         tau0, ext0, _ = one(u0)
         nu, nq = u0.size, tau0.size
-        D = np.zeros((nq, nu))
-        X = {o: np.zeros((ext0[o].size, nu)) for o in extras}
         ev = eps * np.maximum(1.0, np.abs(u0))
-        for i in range(nu):
-            du = np.zeros(nu)
-            du[i] = ev[i]
-            tp, ep, _ = one(u0 + du)
-            tm, em, _ = one(u0 - du)
-            D[:, i] = (tp - tm) / (2 * ev[i])
-            for o in extras:
-                X[o][:, i] = (ep[o] - em[o]) / (2 * ev[i])
+
+        def probe(u):
+            out, ext, _ = one(u)
+            return (out, *(ext[o] for o in extras))
+
+        D, *Xs = central_differences(probe, u0, ev)
+        X = dict(zip(extras, Xs))
         # integral gain: perturb the servo reference in step 1, read tau of step 2
         Cz = np.zeros((nq, 0))
         Ez = np.zeros((0, nu))
@@ -192,13 +175,22 @@ def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
 
 
 class FmuController:
-    """:class:`SampledController` over a :class:`cosim.fmu_io.ControllerFMU`.
+    """:class:`~cosim.protocols.SampledController` over a :class:`cosim.fmu_io.ControllerFMU`.
 
     FMU state save/restore with fmpy's ``getFMUstate`` / ``setFMUstate`` (FMI 2) or
     ``getFMUState`` / ``setFMUState`` (FMI 3).
+
+    Parameters
+    ----------
+    fmu
+        An instantiated, initialized FMU (the operating point's).
+    inputs
+        The FMU inputs at the operating point, by name.
+    outputs
+        The outputs to probe.
     """
 
-    def __init__(self, fmu: Any, inputs: Mapping[str, np.ndarray], outputs: Sequence[str]) -> None:
+    def __init__(self, fmu: ControllerFMU, inputs: Mapping[str, np.ndarray], outputs: Sequence[str]) -> None:
         self.fmu = fmu
         self._u = {k: np.array(v, dtype=float) for k, v in inputs.items()}
         self.inputs = {k: v.size for k, v in self._u.items()}
@@ -210,30 +202,37 @@ class FmuController:
         self._free = getattr(f, "freeFMUstate", None) or f.freeFMUState
 
     def set_input(self, name: str, values: np.ndarray) -> None:
+        """Set the FMU input ``name`` (and remember it for :meth:`get_input`)."""
         v = np.asarray(values, dtype=float).ravel()
         self.fmu.set_values(name, v)
         self._u[name] = v.copy()
 
     def get_input(self, name: str) -> np.ndarray:
+        """The value last set for the input ``name`` (a copy)."""
         return self._u[name].copy()
 
     def get_output(self, name: str) -> np.ndarray:
+        """The FMU output ``name``."""
         return np.array(self.fmu.get_values(name), dtype=float)
 
     def do_step(self, t: float, h: float) -> None:
+        """One FMU ``doStep`` from ``t`` to ``t + h``."""
         self.fmu.do_step(t, h)
 
     def get_state(self) -> Any:
+        """A token of the FMU state and the inputs set so far (freed by :meth:`free_states`)."""
         s = self._get()
         self._states.append(s)
         return (s, {k: v.copy() for k, v in self._u.items()})
 
     def set_state(self, token: Any) -> None:
+        """Restore a token of :meth:`get_state`."""
         s, u = token
         self._set(s)
         self._u = {k: v.copy() for k, v in u.items()}
 
     def free_states(self) -> None:
+        """Free every FMU state taken by :meth:`get_state`."""
         for s in self._states:
             try:
                 self._free(s)

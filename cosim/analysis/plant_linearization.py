@@ -19,22 +19,19 @@ Plant
     step does not change and that nothing depends on (time, held inputs, ...) are
     dropped.
 
-    Second method, ``method="continuous"`` (:class:`ExudynODE2Rates`): central differences
-    of the continuous state rate ``x' = f(x, tau)`` itself, not of a step.  For an Exudyn
-    plant ``x = (q, v)`` (ODE2 coordinates and velocities), ``v' = M(q)^-1 r(q, v, tau)``
-    from the Exudyn solver's ``ComputeMassMatrix`` / ``ComputeODE2RHS`` at the state set
-    by ``set_state``, and ``q' = v`` except for the rotation coordinates of Lie-group
-    nodes (``NodeRigidBodyRotVecLG``, rigid object and beam nodes), whose velocity
-    coordinates are the local angular velocity: ``psi' = Jr(psi)^-1 omega`` with
-    ``psi`` the total rotation vector (reference + coordinates).  No time integrator is
-    involved, so this works for stiff plants integrated implicitly (generalized-alpha),
-    whose one-step map has negative real eigenvalues (no real ``logm``).  It is the
-    model of the *physical* plant, not of the plant as integrated; for the explicit RK4
-    plants both methods agree to the integrator's error (tested).  ``method="auto"``
-    (default) uses it for implicit-solver plants and when the one-step map fails.
+    Second method, ``method="continuous"``: central differences of the continuous state
+    rate ``x' = f(x, tau)`` itself, not of a step, from the plant's public
+    :meth:`~cosim.protocols.Plant.state_rate` (for plant_exudyn: Exudyn's mass matrix and
+    ODE2 right-hand side, and the rotation-vector rates of its Lie-group nodes; see
+    ``plant_exudyn.Plant.state_rate``).  No time integrator is involved, so this works for
+    stiff plants integrated implicitly (generalized-alpha), whose one-step map has negative
+    real eigenvalues (no real ``logm``).  It is the model of the *physical* plant, not of
+    the plant as integrated; for the explicit RK4 plants both methods agree to the
+    integrator's error (tested).  ``method="auto"`` (default) uses it for implicit-solver
+    plants and when the one-step map fails.
 
-The rotation helpers (:func:`rotation_vector`, :func:`skew`, :func:`right_jacobian_inverse`)
-stand together at the top of the module.
+The rotation helper :func:`rotation_vector` (for the ``object_rotation`` output) stands
+apart at the top of the module.
 """
 from __future__ import annotations
 
@@ -46,14 +43,15 @@ import scipy.linalg as sla
 
 import control as ct
 
-from .numerics import eig_rel_change
-from .numerics import phi1
+from ..protocols import Plant
+from .numerics import central_differences, eig_rel_change, phi1
 from .plant_state import StateCodec
 from .signals import default_connections, labels
 
-__all__ = ['PlantLinearization', 'ExudynODE2Rates', 'PLANT_METHODS', 'linearize_plant', 'rotation_vector', 'skew', 'right_jacobian_inverse']
+__all__ = ["PlantLinearization", "PLANT_METHODS", "linearize_plant", "rotation_vector"]
 
 
+# ---------------------------------------------------------------------------------- rotation helper
 def rotation_vector(R: np.ndarray) -> np.ndarray:
     """Rotation vector (axis times angle) of a rotation matrix, small-angle safe."""
     R = np.asarray(R, dtype=float).reshape(3, 3)
@@ -66,31 +64,7 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     return w * (angle / s)
 
 
-def skew(w: np.ndarray) -> np.ndarray:
-    """Cross-product matrix ``[w]x``."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
-def right_jacobian_inverse(psi: np.ndarray) -> np.ndarray:
-    """Inverse right Jacobian of SO(3) at the rotation vector ``psi``.
-
-    For ``R = exp([psi]x)`` and ``R' = R [omega]x`` (body-frame angular velocity),
-    ``psi' = Jr(psi)^-1 omega`` with
-    ``Jr^-1 = I + [psi]x / 2 + (1/th^2 - sin th / (2 th (1 - cos th))) [psi]x^2``, ``th = |psi|``
-    (finite for ``th < 2 pi``).
-    """
-    psi = np.asarray(psi, dtype=float).ravel()
-    th = float(np.linalg.norm(psi))
-    S = skew(psi)
-    if th < 1e-4:
-        c = 1.0 / 12.0 + th ** 2 / 720.0
-    else:
-        if th > 2 * np.pi - 1e-6:
-            raise ArithmeticError(f"rotation vector of norm {th:.6g} at the 2 pi singularity")
-        c = 1.0 / th ** 2 - np.sin(th) / (2.0 * th * (1.0 - np.cos(th)))
-    return np.eye(3) + 0.5 * S + c * (S @ S)
-
-
+# ---------------------------------------------------------------------------------- plant linearization
 def _measure_vector(m: Mapping[str, np.ndarray], spec: Sequence[tuple[str, int]],
                     R0: np.ndarray | None) -> np.ndarray:
     parts = []
@@ -152,36 +126,23 @@ class PlantLinearization:
 def _plant_fd(plant: Any, codec: StateCodec, s0: Any, x0: np.ndarray, u0: np.ndarray,
               delta: float, eps_x: np.ndarray, eps_u: np.ndarray,
               spec: Sequence[tuple[str, int]], R0: np.ndarray | None, with_outputs: bool):
-    n, m = x0.size, u0.size
+    """Central differences of the one-step map over ``delta``: ``Phi``, ``Gamma`` and ``C``."""
     ny = sum(k for _, k in spec)
-    Phi = np.zeros((n, n))
-    Gam = np.zeros((n, m))
-    C = np.zeros((ny, n))
 
-    def run(x, u):
+    def run(x, u, outputs):
         plant.set_state(codec.from_vector(x))
-        y = _measure_vector(plant.measure(), spec, R0) if with_outputs else None
+        y = _measure_vector(plant.measure(), spec, R0) if outputs else None
         plant.step(np.asarray(u, dtype=float), delta)
-        return codec.to_vector(plant.get_state()), y
+        return (codec.to_vector(plant.get_state()), y) if outputs else (codec.to_vector(plant.get_state()),)
 
     try:
-        for i in range(n):
-            dx = np.zeros(n)
-            dx[i] = eps_x[i]
-            xp, yp = run(x0 + dx, u0)
-            xm, ym = run(x0 - dx, u0)
-            Phi[:, i] = (xp - xm) / (2 * eps_x[i])
-            if with_outputs:
-                C[:, i] = (yp - ym) / (2 * eps_x[i])
-        for j in range(m):
-            du = np.zeros(m)
-            du[j] = eps_u[j]
-            xp, _ = run(x0, u0 + du)
-            xm, _ = run(x0, u0 - du)
-            Gam[:, j] = (xp - xm) / (2 * eps_u[j])
+        Jx = central_differences(lambda x: run(x, u0, with_outputs), x0, eps_x)
+        Jx = Jx or [np.zeros((x0.size, 0)), np.zeros((ny, 0))]
+        Gam, = central_differences(lambda u: run(x0, u, False), u0, eps_u) or [np.zeros((x0.size, 0))]
     finally:
         plant.set_state(s0)
-    return Phi, Gam, C
+    C = Jx[1] if with_outputs else np.zeros((ny, x0.size))
+    return Jx[0], Gam, C
 
 
 def _continuous_from_step(Phi: np.ndarray, Gam: np.ndarray, delta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -200,7 +161,8 @@ def _continuous_from_step(Phi: np.ndarray, Gam: np.ndarray, delta: float) -> tup
 #: Plant linearization methods of :func:`linearize_plant`.
 PLANT_METHODS = ("auto", "one-step", "continuous")
 
-def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: float | None = None,
+
+def linearize_plant(plant: Plant, tau0: Sequence[float] | np.ndarray, *, delta: float | None = None,
                     eps_x: float = 1e-6, eps_u: float | None = None,
                     measurements: Mapping[str, str] | None = None,
                     extra_outputs: Sequence[str] = ("object_position", "object_rotation", "object_velocity",
@@ -235,9 +197,8 @@ def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: fl
         System name for :func:`control.interconnect`.
     method
         ``"one-step"``: differences of the one-step map, ``A = logm(Phi) / delta``;
-        ``"continuous"``: differences of the continuous rate (:class:`ExudynODE2Rates`,
-        plant_exudyn only); ``"auto"`` (default): continuous for plants with an implicit
-        solver, else one-step, falling back to continuous when ``logm`` has no real solution.
+        ``"continuous"``: differences of the continuous rate (:meth:`~cosim.protocols.Plant.state_rate`);
+        ``"auto"`` (default): continuous for plants with an implicit solver, else one-step, falling back to continuous when ``logm`` has no real solution.
 
     Returns
     -------
@@ -295,7 +256,7 @@ def linearize_plant(plant: Any, tau0: Sequence[float] | np.ndarray, *, delta: fl
         try:
             lin = _linearize_one_step(plant, codec, s0, x0, u0, float(delta), ex, eu, spec, R0, check)
         except ArithmeticError:
-            if method != "auto" or not ExudynODE2Rates.supports(plant):
+            if method != "auto" or not _has_rates(plant):
                 raise
             use_rates = True  # the one-step map has no real logarithm: use the continuous rates
     if use_rates:
@@ -337,17 +298,30 @@ def _linearize_one_step(plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, check
     return A, B, Ck, Pk, Gk, kept, xdot0, rel, "one-step"
 
 
-def _linearize_rates(plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, check):
-    """The continuous method: central differences of ``x' = f(x, tau)`` (:class:`ExudynODE2Rates`)."""
-    rates = ExudynODE2Rates(plant, codec)
+def _linearize_rates(plant: Plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, check):
+    """The continuous method: central differences of ``x' = f(x, tau)`` (:meth:`Plant.state_rate`)."""
+    if not _has_rates(plant):
+        raise TypeError("continuous linearization needs a plant with state_vector() and state_rate(x, tau) "
+                        "(cosim.protocols.Plant)")
+    xv = np.asarray(plant.state_vector(), dtype=float)
+    if xv.shape != x0.shape or not np.array_equal(xv, x0):
+        raise TypeError("plant.state_vector() is not the vector of plant.get_state(): "
+                        f"{xv.size} vs {x0.size} entries")
+
+    def measured(x):
+        plant.set_state(codec.from_vector(x))
+        return (_measure_vector(plant.measure(), spec, R0),)
+
     try:
-        xdot0 = rates.rate(x0, u0)
-        Af, Bf, C = rates.jacobians(x0, u0, ex, eu, spec, R0)
+        xdot0 = np.asarray(plant.state_rate(x0, u0), dtype=float)
+        Af, = central_differences(lambda x: (plant.state_rate(x, u0),), x0, ex)
+        Bf, = central_differences(lambda u: (plant.state_rate(x0, u),), u0, eu)
+        C, = central_differences(measured, x0, ex)
         kept = np.flatnonzero(~_static_components(Af, Bf, C, np.zeros_like(Af)))
         A, B, Ck = Af[np.ix_(kept, kept)], Bf[kept, :], C[:, kept]
         rel = float("nan")
         if check:  # FD step x10: truncation and rounding of the differences
-            A2, _, _ = rates.jacobians(x0, u0, 10 * ex, 10 * eu, spec, R0, outputs=False)
+            A2, = central_differences(lambda x: (plant.state_rate(x, u0),), x0, 10 * ex)
             rel = eig_rel_change(np.linalg.eigvals(A), np.linalg.eigvals(A2[np.ix_(kept, kept)]))
     finally:
         plant.set_state(s0)
@@ -356,122 +330,11 @@ def _linearize_rates(plant, codec, s0, x0, u0, delta, ex, eu, spec, R0, check):
     return A, B, Ck, Pk, Gk, kept, xdot0, rel, "continuous"
 
 
+def _has_rates(plant: Any) -> bool:
+    """Whether ``plant`` has the state-rate part of :class:`cosim.protocols.Plant`."""
+    return callable(getattr(plant, "state_rate", None)) and callable(getattr(plant, "state_vector", None))
+
+
 def _implicit_solver(plant: Any) -> bool:
-    """True for a plant integrated by an implicit Exudyn solver (plant_exudyn ``solver="generalized_alpha"``)."""
-    opts = getattr(plant, "options", None)
-    if getattr(opts, "solver", None) == "generalized_alpha":
-        return True
-    return "Implicit" in type(getattr(plant, "solver", None)).__name__
-
-
-class ExudynODE2Rates:
-    """Continuous state rate ``x' = f(x, tau)`` of a plant_exudyn plant, from Exudyn's solver.
-
-    Coupling (plant_exudyn has no public rate method): uses ``plant.mbs`` (public, read
-    access), ``plant.solver`` (the initialized Exudyn ``MainSolverExplicit`` /
-    ``MainSolverImplicitSecondOrder``: ``ComputeMassMatrix``, ``ComputeODE2RHS``,
-    ``GetSystemMassMatrix``, ``GetSystemResidual``, ``GetODE2size``) and the public
-    ``get_state`` / ``set_state`` / ``measure`` (the torque is set through the state's
-    ``tau`` entry).  A plant method ``ode2_rates(tau) -> (q', v')`` would remove the
-    underscore access.
-
-    The state vector is the :class:`StateCodec` vector of ``get_state()``; its ODE2
-    coordinates ``q`` and velocities ``v`` move, other components have zero rate.
-    ``v' = M^-1 r`` (Exudyn's ODE2 right-hand side, no algebraic equations);
-    ``q' = v``, except the rotation coordinates of ``NodeRigidBodyRotVecLG`` nodes, whose
-    velocity coordinates are the body-frame angular velocity:
-    ``psi' = Jr(psi_ref + psi)^-1 omega`` (:func:`right_jacobian_inverse`).
-
-    Parameters
-    ----------
-    plant
-        A plant_exudyn ``Plant``.
-    codec
-        The :class:`StateCodec` of its ``get_state()``.
-    """
-
-    def __init__(self, plant: Any, codec: StateCodec) -> None:
-        if not self.supports(plant):
-            raise TypeError("continuous linearization needs a plant_exudyn plant (attributes 'mbs' and 'solver')")
-        self.plant, self.codec = plant, codec
-        self.mbs, self.solver = plant.mbs, plant.solver
-        s = self.solver
-        self.n = int(s.GetODE2size())
-        if s.GetAEsize() or s.GetODE1size():
-            raise NotImplementedError("continuous linearization covers ODE2 systems without algebraic/ODE1 equations")
-        off, i = {}, 0
-        for key, _, k in codec.fields:
-            off[key] = (i, k)
-            i += k
-        if ("system", 0) not in off or ("system", 1) not in off:
-            raise TypeError("plant state has no Exudyn 'system' entry with ODE2 coordinates and velocities")
-        (iq, nq), (iv, nv) = off[("system", 0)], off[("system", 1)]
-        if nq != self.n or nv != self.n:
-            raise ValueError(f"state has {nq}/{nv} ODE2 coordinates/velocities, the solver {self.n}")
-        self.iq, self.iv = np.arange(iq, iq + nq), np.arange(iv, iv + nv)
-        self.lie: list[tuple[np.ndarray, np.ndarray]] = []  # (ODE2 indices of psi, reference psi)
-        sd = self.mbs.systemData
-        for nd in range(sd.NumberOfNodes()):
-            d = self.mbs.GetNode(nd)
-            typ = str(d.get("nodeType", ""))
-            if "LG" not in typ:
-                continue
-            if typ != "RigidBodyRotVecLG":
-                raise NotImplementedError(f"Lie-group node type {typ!r} (node {nd}) is not supported")
-            ltg = np.asarray(sd.GetNodeLTGODE2(nd), dtype=int)
-            ref = np.asarray(d["referenceCoordinates"], dtype=float)
-            self.lie.append((ltg[3:6], ref[3:6]))
-
-    @staticmethod
-    def supports(plant: Any) -> bool:
-        """Whether ``plant`` exposes the Exudyn system and solver this class needs."""
-        s = getattr(plant, "solver", None)
-        return hasattr(plant, "mbs") and all(hasattr(s, f) for f in ("ComputeMassMatrix", "ComputeODE2RHS"))
-
-    def _set(self, x: np.ndarray, u: np.ndarray) -> None:
-        st = self.codec.from_vector(x)
-        if isinstance(st, dict) and "tau" in st:
-            st["tau"] = np.array(u, dtype=float)
-        else:  # pragma: no cover - plant_exudyn states always carry tau
-            raise TypeError("plant state has no 'tau' entry")
-        self.plant.set_state(st)
-
-    def rate(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``x'`` at state vector ``x`` and torque ``u`` (leaves the plant at that state)."""
-        self._set(x, u)
-        s, mbs = self.solver, self.mbs
-        s.ComputeMassMatrix(mbs)
-        M = np.array(s.GetSystemMassMatrix(), dtype=float)
-        s.ComputeODE2RHS(mbs)
-        r = np.array(s.GetSystemResidual(), dtype=float)[: self.n]
-        q, v = x[self.iq], x[self.iv]
-        qd = v.copy()
-        for idx, ref in self.lie:
-            qd[idx] = right_jacobian_inverse(ref + q[idx]) @ v[idx]
-        xd = np.zeros_like(x)
-        xd[self.iq] = qd
-        xd[self.iv] = np.linalg.solve(M, r)
-        return xd
-
-    def jacobians(self, x0: np.ndarray, u0: np.ndarray, ex: np.ndarray, eu: np.ndarray,
-                  spec: Sequence[tuple[str, int]], R0: np.ndarray | None,
-                  outputs: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Central differences: ``A = df/dx``, ``B = df/du``, ``C = d measure / dx``."""
-        n, m = x0.size, u0.size
-        ny = sum(k for _, k in spec)
-        A, B, C = np.zeros((n, n)), np.zeros((n, m)), np.zeros((ny, n))
-        for i in range(n):
-            dx = np.zeros(n)
-            dx[i] = ex[i]
-            fp = self.rate(x0 + dx, u0)
-            yp = _measure_vector(self.plant.measure(), spec, R0) if outputs else None
-            fm = self.rate(x0 - dx, u0)
-            ym = _measure_vector(self.plant.measure(), spec, R0) if outputs else None
-            A[:, i] = (fp - fm) / (2 * ex[i])
-            if outputs:
-                C[:, i] = (yp - ym) / (2 * ex[i])
-        for j in range(m):
-            du = np.zeros(m)
-            du[j] = eu[j]
-            B[:, j] = (self.rate(x0, u0 + du) - self.rate(x0, u0 - du)) / (2 * eu[j])
-        return A, B, C
+    """True for a plant integrated by an implicit solver (plant_exudyn ``solver="generalized_alpha"``)."""
+    return getattr(getattr(plant, "options", None), "solver", None) == "generalized_alpha"

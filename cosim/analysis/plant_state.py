@@ -9,19 +9,20 @@ import numpy as np
 __all__ = ['StateCodec']
 
 
-#: dict entries that are not part of the dynamic state (time, held inputs, sizes).
-_SKIP_KEYS = ("time", "t", "tau", "nq")
+#: dict entries that are not part of the dynamic state (time keeping, held inputs, sizes).
+_SKIP_KEYS = ("time", "t", "clock", "tau", "nq")
 
 #: Indices of an Exudyn ``GetSystemState()`` list that are states of the ODE: ODE2
 #: coordinates, their velocities, ODE1 coordinates (accelerations, algebraic and data
 #: coordinates are carried through unchanged).
 _EXUDYN_SYSTEM_STATE = (0, 1, 2)
 
+
 class StateCodec:
     """Flatten a plant state (as returned by ``get_state``) to a float vector and back.
 
     Supported layouts: a 1-D array; a dict (or an object with ``__dict__``) of floats
-    and arrays, in key order (entries ``time``, ``t``, ``tau``, ``nq``, integers and
+    and arrays, in key order (entries ``time``, ``t``, ``clock``, ``tau``, ``nq``, integers and
     non-numeric entries are carried through unchanged); a tuple/list of arrays.  A dict
     entry ``system`` holding an Exudyn ``GetSystemState()`` list (the plant_exudyn
     layout) contributes its ODE2 coordinates, ODE2 velocities and ODE1 coordinates.
