@@ -46,11 +46,13 @@ def build_parser() -> argparse.ArgumentParser:
 # ---------------------------------------------------------------------- cosim linearize
 def _add_linearize_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``linearize SCENARIO --out DIR [--macro-step H] ...`` to an argparse sub-parser set."""
+    from .scenario import ORDERS
+
     p = subparsers.add_parser("linearize", help="linearized closed-loop poles and the largest stable macro step")
     p.add_argument("scenario", help="built-in scenario name (see `cosim scenarios`) or path to a .toml file")
     p.add_argument("--out", required=True, type=Path, help="output directory (poles.json, stability.json, plots)")
     p.add_argument("--macro-step", type=float, help="macro step H [s] of the discrete loop (default: the scenario's)")
-    p.add_argument("--order", choices=("gauss-seidel", "jacobi"), help="coupling order (default: the scenario's)")
+    p.add_argument("--order", choices=ORDERS, help="coupling order (default: the scenario's)")
     p.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the controller FMU")
     p.add_argument("--fmu", type=Path, help="controller FMU file")
     p.add_argument("--t-op", type=float, default=0.0, help="linearize at this time of a Gauss-Seidel run [s] (default 0)")

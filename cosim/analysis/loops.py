@@ -33,15 +33,14 @@ import scipy.linalg as sla
 
 import control as ct
 
+from ..scenario import ORDERS
 from .controller_linearization import ControllerLinearization
 from .numerics import phi1
 from .plant_linearization import PlantLinearization
 from .signals import labels
 
-__all__ = ['LoopModel', 'ORDERS', 'closed_loop_matrix', 'continuous_closed_loop', 'discrete_closed_loop', 'growth_rate', 'max_stable_macro_step']
+__all__ = ['LoopModel', 'closed_loop_matrix', 'continuous_closed_loop', 'discrete_closed_loop', 'growth_rate', 'max_stable_macro_step']
 
-
-ORDERS = ("gauss-seidel", "jacobi")
 
 @dataclass
 class LoopModel:
@@ -106,14 +105,17 @@ class LoopModel:
     # shapes
     @property
     def n(self) -> int:
+        """Number of plant states."""
         return self.plant.sys.nstates
 
     @property
     def nz(self) -> int:
+        """Number of controller states (servo integrals)."""
         return self.ctrl.Cz.shape[1]
 
     @property
     def m(self) -> int:
+        """Number of plant inputs (torques)."""
         return self.plant.sys.ninputs
 
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -20,6 +20,7 @@ __all__ = ['modes', 'label_mode', 'sensitivity_groups', 'damping_sweep', 'L_OBJE
 #: Length scales (m) that turn rotations into displacements when comparing amplitudes.
 L_OBJECT, L_CONTACT, L_JOINT = 0.2, 0.1, 0.4
 
+
 def _amp(v: np.ndarray) -> float:
     return float(np.linalg.norm(np.abs(v)))
 

@@ -4,31 +4,16 @@ damping against the macro step.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from ..results import _jsonable
 from .loops import LoopModel, max_stable_macro_step
 from .modes import damping_sweep, modes
 
 __all__ = ['write_results', 'plot_pole_map', 'plot_damping_vs_H']
-
-
-def _clean(o: Any) -> Any:
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, (np.floating, float)):
-        f = float(o)
-        return f if math.isfinite(f) else None
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.ndarray):
-        return _clean(o.tolist())
-    return o
 
 
 def plot_pole_map(path: Path, cont: list[dict], disc: list[dict], H: float, title: str = "") -> None:
@@ -124,8 +109,8 @@ def write_results(out_dir: str | Path, loop: LoopModel, H: float, order: str = "
     other = "jacobi" if order == "gauss-seidel" else "gauss-seidel"
     o2 = max_stable_macro_step(loop, other, **(sweep_kwargs or {}))
     stab[f"max_stable_macro_step_s_{other.replace('-', '_')}"] = o2["max_stable_macro_step_s"]
-    (out / "poles.json").write_text(json.dumps(_clean(poles), indent=1))
-    (out / "stability.json").write_text(json.dumps(_clean(stab), indent=1))
+    (out / "poles.json").write_text(json.dumps(_jsonable(poles), indent=1))
+    (out / "stability.json").write_text(json.dumps(_jsonable(stab), indent=1))
     if plots:
         plot_pole_map(out / "pole_map.png", cont, disc, H, (meta or {}).get("scenario", ""))
         Hs = np.geomspace(max(1e-5, H / 20), (stab["max_stable_macro_step_s"] or H) * 1.5, 25)

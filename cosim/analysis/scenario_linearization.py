@@ -18,6 +18,7 @@ __all__ = ['GROUPS', 'linearize_scenario', 'result_metadata']
 
 _SEL = {1: [1] * 6, 2: [1, 1, 1, 0, 0, 0], 3: [0, 0, 0, 1, 1, 1]}
 
+
 def _energy_data(plant: Any) -> dict[str, Any] | None:
     """Mass matrix, object inertia and contact stiffnesses of a plant_exudyn plant (for mode labels)."""
     try:
@@ -45,6 +46,7 @@ GROUPS = {
     "squeeze": ("controller", ("kP", "kI")),
     "contacts": ("plant", ("contact_stiffness", "contact_damping", "contact_rot_stiffness", "contact_rot_damping")),
 }
+
 
 def _group_overrides(sc: Any, plant: Any, params: tuple[str, tuple[str, ...]], rel: float) -> dict[str, Any]:
     from fmu_controller.variables import VARIABLES, start_values

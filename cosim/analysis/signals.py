@@ -5,28 +5,34 @@ connects the plant and the controller by name (the names of :mod:`cosim.connecti
 """
 from __future__ import annotations
 
-
-
 __all__ = ['labels', 'default_connections']
 
 
 def labels(name: str, n: int) -> list[str]:
-    """Scalar signal labels ``name[0] .. name[n-1]`` of a vector signal."""
+    """Scalar signal labels ``name[0] .. name[n-1]`` of a vector signal.
+
+    Parameters
+    ----------
+    name
+        Base name of the signal.
+    n
+        Number of scalars.
+
+    Returns
+    -------
+    list of str
+    """
     return [f"{name}[{i}]" for i in range(n)]
 
 
 def default_connections() -> tuple[dict[str, str], dict[str, str]]:
     """The connection table: (plant measurement -> FMU input, FMU output -> plant input).
 
-    Read from :mod:`cosim.connections` (``PLANT_TO_FMU``, ``FMU_TO_PLANT``); the identity
-    map on ``q, qd, f`` and ``tau`` if that module is missing.
+    Returns
+    -------
+    tuple of dict
+        ``PLANT_TO_FMU`` and ``FMU_TO_PLANT`` of :mod:`cosim.connections` as name maps.
     """
-    try:  # the master's table, when it exists
-        from .. import connections as _c  # type: ignore
-        meas = {c.source: c.target for c in _c.PLANT_TO_FMU}
-        cmd = {c.source: c.target for c in _c.FMU_TO_PLANT}
-        if meas and cmd:
-            return meas, cmd
-    except (ImportError, AttributeError):  # pragma: no cover - until the master lands
-        pass
-    return {"q": "q", "qd": "qd", "f": "f"}, {"tau": "tau"}
+    from ..connections import FMU_TO_PLANT, PLANT_TO_FMU
+
+    return {c.source: c.target for c in PLANT_TO_FMU}, {c.source: c.target for c in FMU_TO_PLANT}
