@@ -16,10 +16,11 @@ from linear_toys import ToyController, ToyGraspPlant, toy_cosim
 from cosim.analysis.controller_linearization import linearize_controller
 from cosim.analysis.plant_linearization import linearize_plant
 from cosim.analysis.plant_state import StateCodec
-from cosim.analysis.loops import (ORDERS, LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
+from cosim.analysis.loops import (LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
                                  growth_rate, max_stable_macro_step)
 from cosim.analysis.modes import modes
 from cosim.analysis.report import write_results
+from cosim.scenario import ORDERS
 
 
 def _toy(fref=1.0):
@@ -61,10 +62,27 @@ def test_sampled_loop_tends_to_continuous(toy_loop):
     assert growth_rate(toy_loop, 1e-5) == pytest.approx(sc, rel=1e-2)
 
 
-def _hf(Y):
-    """Amplitude of the step-to-step (second difference) content of the velocities."""
-    qd = Y[:, 2:4]
+def _hf(qd):
+    """Amplitude of the step-to-step (second difference) content of the joint velocities, per step."""
     return np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
+
+
+#: A run "grows" when its step-to-step amplitude at the end is at least this many times the one at the start.
+GROWTH = 2.0
+
+
+def _growth(a, w):
+    """Mean of ``a`` over the last ``w`` steps over its mean over steps 5 .. 5 + w (shorter for a run cut short)."""
+    k = min(w, (len(a) - 5) // 2)
+    assert k >= 5, f"only {len(a)} steps recorded"
+    return float(a[-k:].mean() / a[5:5 + k].mean())
+
+
+def _run_growth(r, w=30):
+    """Growth of a co-simulation result: a failed run must have failed by divergence, and it counts by its data."""
+    if r.summary["status"] != "ok":
+        assert r.summary["failure"].startswith("diverged"), r.summary["failure"]
+    return _growth(_hf(r["qd"]), w)
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -74,13 +92,10 @@ def test_toy_max_stable_macro_step_matches_cosim(toy_loop, order):
     for f, stable in ((0.8, True), (1.2, False)):
         p, c = _toy()
         n = 150
-        try:
-            _, Y = toy_cosim(p, c, f * Hs, n * f * Hs, order)
-            a = _hf(Y)
-            grew = a[-20:].mean() > a[5:25].mean()
-        except RuntimeError:
-            grew = True
-        assert grew != stable, f"H = {f} x predicted: expected {'stable' if stable else 'growing'}"
+        _, Y = toy_cosim(p, c, f * Hs, n * f * Hs, order, partial=True)
+        g = _growth(_hf(Y[:, 2:4]), 20)
+        print(f"toy {order}, H = {f} x predicted: growth {g:.3g}")
+        assert (g < 1.0) if stable else (g > GROWTH), f"H = {f} x predicted: growth {g:.3g}"
 
 
 def test_toy_step_response_overlays_cosim(toy_loop):
@@ -138,12 +153,8 @@ EQ = {"simulation.fmi_version": 2, "references.q_ref.value": [0.0, 0.0], "refere
 
 @pytest.fixture(scope="module")
 def paper_loop():
-    pytest.importorskip("exudyn")
     from cosim.analysis.scenario_linearization import linearize_scenario
-    try:
-        return linearize_scenario("paper-position-only", EQ)
-    except Exception as exc:  # pragma: no cover - FMU not buildable here
-        pytest.skip(f"controller FMU / plant not available: {exc}")
+    return linearize_scenario("paper-position-only", EQ)
 
 
 def test_paper_object_poles_match_analytic(paper_loop):
@@ -226,17 +237,13 @@ def test_paper_max_stable_macro_step_matches_cosim(paper_loop, order):
         n = 240
         r = run_scenario("paper-position-only", overrides={**EQ, "simulation.record_interval": H, "simulation.order": order},
                          t_end=n * H, macro_step=H, plots=False)
-        if r.summary["status"] != "ok":
-            grew = True
-        else:
-            qd = r["qd"]
-            a = np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
-            grew = a[-30:].mean() > a[5:35].mean()
-        assert grew != stable, f"{order}, H = {f} x {Hs:.3g} s: expected {'stable' if stable else 'growing'} ({r.summary.get('failure')})"
+        g = _run_growth(r)
+        print(f"paper {order}, H = {f} x predicted: growth {g:.3g} ({r.summary['status']})")
+        assert (g < 1.0 and r.summary["status"] == "ok") if stable else (g > GROWTH), \
+            f"{order}, H = {f} x {Hs:.3g} s: growth {g:.3g} ({r.summary.get('failure')})"
 
 
 def test_linearize_command_writes_files(tmp_path):
-    pytest.importorskip("exudyn")
     from cosim.cli import main
     args_argv = ["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots",
                  "--no-labels", "--macro-step", "5e-4"]
@@ -252,7 +259,6 @@ def test_linearize_command_writes_files(tmp_path):
 @pytest.fixture(scope="module")
 def paper_loop_settled():
     """The paper experiment as specified, linearized at t = 0.5 s (object weight on the contacts)."""
-    pytest.importorskip("exudyn")
     from cosim.analysis.scenario_linearization import linearize_scenario
     return linearize_scenario("paper-position-only", {"simulation.fmi_version": 2}, t_op=0.5, label_modes=True)
 
@@ -297,7 +303,6 @@ def test_paper_closed_loop_continuous_and_one_step_methods_agree(paper_loop):
 @pytest.fixture(scope="module")
 def flexible_loop():
     """flexible-squeeze (generalized-alpha plant, stiff beam) linearized at t = 0.5 s (squeeze established)."""
-    pytest.importorskip("exudyn")
     from cosim.analysis.scenario_linearization import linearize_scenario
     return linearize_scenario("flexible-squeeze", t_op=0.5)
 
@@ -316,7 +321,7 @@ def test_flexible_squeeze_continuous_loop_is_stable(flexible_loop):
 
 
 def test_flexible_squeeze_max_stable_macro_step_matches_cosim(flexible_loop):
-    """0.5 ms and 0.8 x predicted: stable co-simulation; 1.2 x predicted: diverges (plant at a 50 us step).
+    """0.5 ms and 0.8 x predicted: stable co-simulation; 1.2 x predicted: grows by GROWTH (plant at a 50 us step).
 
     With the scenario's 0.25 ms generalized-alpha step the co-simulation stays stable at 1.2 x:
     the integrator's numerical damping of the fast arm modes; at 50 us it follows the
@@ -331,18 +336,14 @@ def test_flexible_squeeze_max_stable_macro_step_matches_cosim(flexible_loop):
         n = 240
         r = run_scenario("flexible-squeeze", overrides={"simulation.record_interval": H, **ov}, t_end=n * H,
                          macro_step=H, plots=False)
-        if r.summary["status"] != "ok":
-            grew = True
-        else:
-            qd = r["qd"]
-            a = np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
-            grew = a[-30:].mean() > a[5:35].mean()
-        assert grew != stable, f"H = {H:.4g} s: expected {'stable' if stable else 'growing'} ({r.summary.get('failure')})"
+        g = _run_growth(r)
+        print(f"flexible-squeeze, H = {H:.4g} s: growth {g:.3g} ({r.summary['status']})")
+        assert (g < 1.0 and r.summary["status"] == "ok") if stable else (g > GROWTH), \
+            f"H = {H:.4g} s: growth {g:.3g} ({r.summary.get('failure')})"
 
 
 @pytest.mark.filterwarnings("ignore:logm result may be inaccurate")
 def test_linearize_command_flexible_squeeze(tmp_path):
-    pytest.importorskip("exudyn")
     from cosim.cli import main
     args_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels"]
     assert main(args_argv) == 0
