@@ -57,25 +57,10 @@ METHOD_GAPS: frozenset[str] = frozenset({
     "cosim.connections.ConnectionTable.input_names", "cosim.connections.ConnectionTable.output_names",
     "cosim.fmu_io.ControllerFMU.enter_initialization", "cosim.fmu_io.ControllerFMU.exit_initialization",
     "cosim.fmu_io.ControllerFMU.size", "cosim.fmu_io.ControllerFMU.get_values",
-    "cosim.linear_scenario.FmuController.set_input", "cosim.linear_scenario.FmuController.get_input",
-    "cosim.linear_scenario.FmuController.get_output", "cosim.linear_scenario.FmuController.do_step",
-    "cosim.linear_scenario.FmuController.get_state", "cosim.linear_scenario.FmuController.set_state",
-    "cosim.linear_scenario.FmuController.free_states", "cosim.linear_scenario.OperatingPoint.inputs",
-    "cosim.linear_scenario.OperatingPoint.close",
-    "cosim.linear_toys.ToyGraspPlant.forces", "cosim.linear_toys.ToyGraspPlant.rhs",
-    "cosim.linear_toys.ToyGraspPlant.get_state", "cosim.linear_toys.ToyGraspPlant.set_state",
-    "cosim.linear_toys.ToyGraspPlant.measure", "cosim.linear_toys.ToyGraspPlant.step",
-    "cosim.linear_toys.ToyController.set_input", "cosim.linear_toys.ToyController.get_input",
-    "cosim.linear_toys.ToyController.get_output", "cosim.linear_toys.ToyController.do_step",
-    "cosim.linear_toys.ToyController.get_state", "cosim.linear_toys.ToyController.set_state",
-    "cosim.linearize.SampledController.set_input", "cosim.linearize.SampledController.get_input",
-    "cosim.linearize.SampledController.get_output", "cosim.linearize.SampledController.do_step",
-    "cosim.linearize.SampledController.get_state", "cosim.linearize.SampledController.set_state",
     "cosim.results.Channel.size", "cosim.results.Recorder.time", "cosim.results.Recorder.header",
     "cosim.results.Result.ok", "cosim.results.Result.time", "cosim.results.Result.arrays",
     "cosim.scenario.Scenario.t_end", "cosim.scenario.Scenario.macro_step", "cosim.scenario.Scenario.fmi_version",
-    "cosim.stability.LoopModel.n", "cosim.stability.LoopModel.nz", "cosim.stability.LoopModel.m",
-})
+    })
 
 
 def _is_method(name: str, module: str) -> bool:

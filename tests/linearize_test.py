@@ -1,14 +1,19 @@
-"""Tests of cosim.linearize: finite-difference linearization of plant and controller.
+"""Tests of cosim.analysis.plant_linearization and .controller_linearization (finite differences).
 
-Oracles: the analytic Jacobians of the toy plant/controller (cosim.linear_toys), the
+Oracles: the analytic Jacobians of the toy plant/controller (tests/linear_toys.py), the
 nonlinear Exudyn plant itself (one-step prediction), and the structure of the servo
 integral of the real FMU (d tau / d z = (kI / kP) d tau / d f_int_ref).
 """
+import exudyn as exu
 import numpy as np
 import pytest
 
-from cosim.linear_toys import ToyController, ToyGraspPlant
-from cosim.linearize import StateCodec, linearize_controller, linearize_plant, phi1, rotation_vector
+from linear_toys import ToyController, ToyGraspPlant
+from cosim.analysis.controller_linearization import linearize_controller
+from cosim.analysis.numerics import phi1
+from cosim.analysis.plant_linearization import linearize_plant
+from robot_model.so3 import rotation_vector
+from cosim.analysis.plant_state import StateCodec
 
 
 def _toy():
@@ -89,50 +94,53 @@ def test_phi1_and_rotation_vector():
 
 
 # ---------------------------------------------------------------- the real plant and FMU
+def _prediction_error(truth, lp, tau0, scale, seed, H):
+    """Relative error of the linear model's zero-order-hold prediction over ``H`` against the plant ``truth``.
+
+    A random state perturbation (``scale`` on the kept components) and torque perturbation (1e-2 N m)
+    from the current state of ``truth``; the state of ``truth`` is restored.
+    """
+    import scipy.linalg as sla
+    s0 = truth.get_state()
+    codec = StateCodec(s0)
+    x0 = codec.to_vector(s0)
+    rng = np.random.default_rng(seed)
+    dx = np.zeros_like(x0)
+    dx[lp.kept] = scale * rng.standard_normal(lp.kept.size)
+    du = 1e-2 * rng.standard_normal(len(tau0))
+    truth.step(tau0, H)
+    xn = codec.to_vector(truth.get_state())
+    truth.set_state(codec.from_vector(x0 + dx))
+    truth.step(tau0 + du, H)
+    xp = codec.to_vector(truth.get_state())
+    truth.set_state(s0)
+    A, B = lp.sys.A, lp.sys.B
+    pred = sla.expm(A * H) @ dx[lp.kept] + H * phi1(A * H) @ B @ du
+    actual = (xp - xn)[lp.kept]
+    return np.linalg.norm(pred - actual) / np.linalg.norm(actual)
+
+
 @pytest.fixture(scope="module")
 def exudyn_plant():
-    pytest.importorskip("exudyn")
     from plant_exudyn import build_plant
     return build_plant("two_arm_humanoid", "two_hand")
 
 
 def test_exudyn_plant_linearization_predicts_a_step(exudyn_plant):
     """The linear model's one-step prediction matches the nonlinear plant for a small perturbation."""
-    import scipy.linalg as sla
     p = exudyn_plant
     tau0 = np.zeros(p.nq)
     lp = linearize_plant(p, tau0)
     assert lp.sys.nstates == 40  # 14 joints + 6 object coordinates, positions and velocities
     assert lp.eig_rel_change < 0.05  # doubling delta moves no eigenvalue by more than 5 %
-    s0 = p.get_state()
-    codec = StateCodec(s0)
-    x0 = codec.to_vector(s0)
-    rng = np.random.default_rng(1)
-    dx = np.zeros_like(x0)
-    dx[lp.kept] = 1e-5 * rng.standard_normal(lp.kept.size)
-    du = 1e-2 * rng.standard_normal(p.nq)
-    H = 2e-3
-    p.step(tau0, H)
-    xn = codec.to_vector(p.get_state())
-    p.set_state(codec.from_vector(x0 + dx))
-    p.step(tau0 + du, H)
-    xp = codec.to_vector(p.get_state())
-    p.set_state(s0)
-    A, B = lp.sys.A, lp.sys.B
-    Phi = sla.expm(A * H)
-    Gam = H * phi1(A * H) @ B
-    pred = Phi @ dx[lp.kept] + Gam @ du
-    actual = (xp - xn)[lp.kept]
-    assert np.linalg.norm(pred - actual) < 0.02 * np.linalg.norm(actual)
+    assert _prediction_error(p, lp, tau0, 1e-5, seed=1, H=2e-3) < 0.02
 
 
 @pytest.fixture(scope="module")
 def fmu_op():
-    from cosim.linear_scenario import FmuController, operating_point
-    try:
-        op = operating_point("paper-position-only", {"simulation.fmi_version": 2, "controller.kI": 0.5})
-    except Exception as exc:  # pragma: no cover - FMU not buildable here
-        pytest.skip(f"controller FMU not available: {exc}")
+    from cosim.analysis.controller_linearization import FmuController
+    from cosim.analysis.operating_point import operating_point
+    op = operating_point("paper-position-only", {"simulation.fmi_version": 2, "controller.kI": 0.5})
     yield op, FmuController(op.fmu, op.inputs(), ["tau", "f_int", "y_est", "yd_est"])
     op.close()
 
@@ -155,13 +163,11 @@ def test_fmu_linearization_gain_and_integral(fmu_op):
 
 
 def test_fmi2_and_fmi3_linearizations_agree():
-    from cosim.linear_scenario import FmuController, operating_point
+    from cosim.analysis.controller_linearization import FmuController
+    from cosim.analysis.operating_point import operating_point
     D = {}
     for v in (2, 3):
-        try:
-            op = operating_point("paper-position-only", {"simulation.fmi_version": v})
-        except Exception as exc:  # pragma: no cover - FMU not buildable here
-            pytest.skip(f"FMI {v} FMU not available: {exc}")
+        op = operating_point("paper-position-only", {"simulation.fmi_version": v})
         try:
             ctrl = FmuController(op.fmu, op.inputs(), ["tau", "f_int"])
             D[v] = linearize_controller(ctrl, 0.0, op.scenario.macro_step).D
@@ -176,7 +182,7 @@ def test_fmi2_and_fmi3_linearizations_agree():
 def test_right_jacobian_inverse_matches_rotation_composition(psi):
     """psi' for R' = R [w]x, oracle: scipy's exp/log of R exp(h w), central difference in h."""
     from scipy.spatial.transform import Rotation
-    from cosim.linearize import right_jacobian_inverse
+    from plant_exudyn.plant import right_jacobian_inverse
     psi, w, h = np.array(psi), np.array([0.3, -0.2, 0.5]), 1e-6
     R = Rotation.from_rotvec(psi)
     fd = ((R * Rotation.from_rotvec(h * w)).as_rotvec() - (R * Rotation.from_rotvec(-h * w)).as_rotvec()) / (2 * h)
@@ -184,8 +190,7 @@ def test_right_jacobian_inverse_matches_rotation_composition(psi):
 
 
 def test_exudyn_lie_group_velocity_is_body_angular_velocity(exudyn_plant):
-    """The convention ExudynODE2Rates relies on: ODE2 velocity of the object rotation = body-frame omega."""
-    import exudyn as exu
+    """The convention Plant.state_rate relies on: ODE2 velocity of the object rotation = body-frame omega."""
     p = exudyn_plant
     s0 = p.get_state()
     st = {**s0, "system": [np.array(a) for a in s0["system"]]}
@@ -201,7 +206,7 @@ def test_exudyn_lie_group_velocity_is_body_angular_velocity(exudyn_plant):
 
 def test_continuous_and_one_step_agree_on_the_rk4_plant(exudyn_plant):
     """Two independent routes to A: logm of the RK4 one-step map vs differences of M^-1 r (Exudyn)."""
-    from cosim.linearize import _eig_rel_change
+    from cosim.analysis.numerics import eig_rel_change
     p = exudyn_plant
     tau0 = 0.1 * np.ones(p.nq)
     a = linearize_plant(p, tau0, method="one-step")
@@ -212,12 +217,12 @@ def test_continuous_and_one_step_agree_on_the_rk4_plant(exudyn_plant):
     # modes faster than 1 1/s; the open plant (no joint stiffness) also has a near-defective cluster
     # of slow mechanism modes around 0, whose eigenvalues move by ~sqrt(perturbation) (compared below)
     fa, fb = ea[np.abs(ea) > 1.0], eb[np.abs(eb) > 1.0]
-    rel = max(_eig_rel_change(fa, eb), _eig_rel_change(fb, ea))
+    rel = max(eig_rel_change(fa, eb), eig_rel_change(fb, ea))
     slow = np.max(np.abs(np.sort_complex(ea[np.abs(ea) <= 1.0]).real)) if np.any(np.abs(ea) <= 1.0) else 0.0
     print(f"eigenvalues one-step vs continuous (RK4 h = {p.step_size:g} s), |lambda| > 1 1/s: max rel. difference "
           f"{rel:.4f}; fastest {np.max(np.abs(ea)):.1f} vs {np.max(np.abs(eb)):.1f} 1/s; slow cluster |Re| <= {slow:.3f}")
     assert rel < 0.02
-    assert _eig_rel_change(ea, eb) < 0.5  # slow cluster: absolute distance < 0.5 1/s
+    assert eig_rel_change(ea, eb) < 0.5  # slow cluster: absolute distance < 0.5 1/s
     assert b.eig_rel_change < 1e-3  # FD step x10 changes no eigenvalue by 0.1 %
     assert np.allclose(a.sys.C, b.sys.C, atol=1e-9 * np.abs(b.sys.C).max())
     assert np.allclose(a.sys.B, b.sys.B, atol=0.01 * np.abs(b.sys.B).max())
@@ -227,23 +232,21 @@ def test_continuous_and_one_step_agree_on_the_rk4_plant(exudyn_plant):
 
 def test_one_step_converges_to_continuous_with_the_internal_step():
     """The one-step model is the model of the integrated plant: it tends to the continuous one as h -> 0."""
-    pytest.importorskip("exudyn")
     from plant_exudyn import build_plant
-    from cosim.linearize import _eig_rel_change
+    from cosim.analysis.numerics import eig_rel_change
     errs = []
     for h in (2.5e-4, 1.25e-4):
         p = build_plant("two_arm_humanoid", "two_hand", step_size=h)
         tau0 = np.zeros(p.nq)
         ea = np.linalg.eigvals(linearize_plant(p, tau0, method="one-step", check=False).sys.A)
         eb = np.linalg.eigvals(linearize_plant(p, tau0, method="continuous", check=False).sys.A)
-        errs.append(_eig_rel_change(ea, eb))
+        errs.append(eig_rel_change(ea, eb))
     print(f"one-step vs continuous eigenvalues: {errs[0]:.4f} (h = 0.25 ms), {errs[1]:.4f} (h = 0.125 ms)")
     assert errs[1] < 0.5 * errs[0]
 
 
 @pytest.fixture(scope="module")
 def flexible_plant():
-    pytest.importorskip("exudyn")
     from plant_exudyn import build_plant
     return build_plant("two_arm_humanoid", "two_hand", object="flexible", solver="generalized_alpha")
 
@@ -265,28 +268,11 @@ def test_flexible_plant_one_step_fails_auto_uses_continuous(flexible_plant):
 
 def test_continuous_model_predicts_the_flexible_plant(flexible_plant):
     """Zero-order-hold prediction over 1 ms vs the nonlinear plant (generalized-alpha at a 10 us step)."""
-    import scipy.linalg as sla
     from plant_exudyn import build_plant
     p = flexible_plant
     tau0 = np.zeros(p.nq)
     lp = linearize_plant(p, tau0, check=False)
     fine = build_plant("two_arm_humanoid", "two_hand", object="flexible", solver="generalized_alpha", step_size=1e-5)
-    s0 = fine.get_state()
-    codec = StateCodec(s0)
-    x0 = codec.to_vector(s0)
-    rng = np.random.default_rng(2)
-    dx = np.zeros_like(x0)
-    dx[lp.kept] = 1e-6 * rng.standard_normal(lp.kept.size)
-    du = 1e-2 * rng.standard_normal(p.nq)
-    H = 1e-3
-    fine.step(tau0, H)
-    xn = codec.to_vector(fine.get_state())
-    fine.set_state(codec.from_vector(x0 + dx))
-    fine.step(tau0 + du, H)
-    xp = codec.to_vector(fine.get_state())
-    A, B = lp.sys.A, lp.sys.B
-    pred = sla.expm(A * H) @ dx[lp.kept] + H * phi1(A * H) @ B @ du
-    actual = (xp - xn)[lp.kept]
-    err = np.linalg.norm(pred - actual) / np.linalg.norm(actual)
+    err = _prediction_error(fine, lp, tau0, 1e-6, seed=2, H=1e-3)
     print(f"flexible plant, 1 ms prediction error {err:.4f}")
     assert err < 0.03

@@ -1,7 +1,7 @@
-"""Tests of cosim.stability and cosim.linear_scenario: closed loops, stable macro step, modes.
+"""Tests of cosim.analysis (loops, modes, report, scenario linearization) and `cosim linearize`.
 
 Oracles: python-control's interconnect of the same blocks; co-simulation runs of the toy
-systems (cosim.linear_toys) and of the real Exudyn plant + controller FMU (cosim.master);
+systems (tests/linear_toys.py) and of the real Exudyn plant + controller FMU (cosim.master);
 the analytic object impedance 3 s^2 + 30 s + 200 = 0 (DESIGN.md sec. 3); a finite
 difference of the real sampled loop (measure -> FMU doStep -> plant step) as a whole.
 """
@@ -12,10 +12,15 @@ import pytest
 
 import control as ct
 
-from cosim.linear_toys import ToyController, ToyGraspPlant, toy_cosim
-from cosim.linearize import StateCodec, linearize_controller, linearize_plant
-from cosim.stability import (ORDERS, LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
-                             growth_rate, max_stable_macro_step, modes, write_results)
+from linear_toys import ToyController, ToyGraspPlant, toy_cosim
+from cosim.analysis.controller_linearization import linearize_controller
+from cosim.analysis.plant_linearization import linearize_plant
+from cosim.analysis.plant_state import StateCodec
+from cosim.analysis.loops import (LoopModel, closed_loop_matrix, continuous_closed_loop, discrete_closed_loop,
+                                 growth_rate, max_stable_macro_step)
+from cosim.analysis.modes import modes
+from cosim.analysis.report import write_results
+from cosim.scenario import ORDERS
 
 
 def _toy(fref=1.0):
@@ -57,10 +62,27 @@ def test_sampled_loop_tends_to_continuous(toy_loop):
     assert growth_rate(toy_loop, 1e-5) == pytest.approx(sc, rel=1e-2)
 
 
-def _hf(Y):
-    """Amplitude of the step-to-step (second difference) content of the velocities."""
-    qd = Y[:, 2:4]
+def _hf(qd):
+    """Amplitude of the step-to-step (second difference) content of the joint velocities, per step."""
     return np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
+
+
+#: A run "grows" when its step-to-step amplitude at the end is at least this many times the one at the start.
+GROWTH = 2.0
+
+
+def _growth(a, w):
+    """Mean of ``a`` over the last ``w`` steps over its mean over steps 5 .. 5 + w (shorter for a run cut short)."""
+    k = min(w, (len(a) - 5) // 2)
+    assert k >= 5, f"only {len(a)} steps recorded"
+    return float(a[-k:].mean() / a[5:5 + k].mean())
+
+
+def _run_growth(r, w=30):
+    """Growth of a co-simulation result: a failed run must have failed by divergence, and it counts by its data."""
+    if r.summary["status"] != "ok":
+        assert r.summary["failure"].startswith("diverged"), r.summary["failure"]
+    return _growth(_hf(r["qd"]), w)
 
 
 @pytest.mark.parametrize("order", ORDERS)
@@ -70,13 +92,10 @@ def test_toy_max_stable_macro_step_matches_cosim(toy_loop, order):
     for f, stable in ((0.8, True), (1.2, False)):
         p, c = _toy()
         n = 150
-        try:
-            _, Y = toy_cosim(p, c, f * Hs, n * f * Hs, order)
-            a = _hf(Y)
-            grew = a[-20:].mean() > a[5:25].mean()
-        except RuntimeError:
-            grew = True
-        assert grew != stable, f"H = {f} x predicted: expected {'stable' if stable else 'growing'}"
+        _, Y = toy_cosim(p, c, f * Hs, n * f * Hs, order, partial=True)
+        g = _growth(_hf(Y[:, 2:4]), 20)
+        print(f"toy {order}, H = {f} x predicted: growth {g:.3g}")
+        assert (g < 1.0) if stable else (g > GROWTH), f"H = {f} x predicted: growth {g:.3g}"
 
 
 def test_toy_step_response_overlays_cosim(toy_loop):
@@ -134,12 +153,8 @@ EQ = {"simulation.fmi_version": 2, "references.q_ref.value": [0.0, 0.0], "refere
 
 @pytest.fixture(scope="module")
 def paper_loop():
-    pytest.importorskip("exudyn")
-    from cosim.linear_scenario import linearize_scenario
-    try:
-        return linearize_scenario("paper-position-only", EQ)
-    except Exception as exc:  # pragma: no cover - FMU not buildable here
-        pytest.skip(f"controller FMU / plant not available: {exc}")
+    from cosim.analysis.scenario_linearization import linearize_scenario
+    return linearize_scenario("paper-position-only", EQ)
 
 
 def test_paper_object_poles_match_analytic(paper_loop):
@@ -154,7 +169,8 @@ def test_paper_object_poles_match_analytic(paper_loop):
 
 def test_sampled_real_loop_matches_fd_of_the_cosim_step(paper_loop):
     """Spectral radius of the model vs a finite difference of measure -> doStep -> plant step."""
-    from cosim.linear_scenario import FmuController, operating_point
+    from cosim.analysis.controller_linearization import FmuController
+    from cosim.analysis.operating_point import operating_point
     loop, sc = paper_loop
     H = sc.macro_step
     op = operating_point("paper-position-only", EQ)
@@ -221,38 +237,29 @@ def test_paper_max_stable_macro_step_matches_cosim(paper_loop, order):
         n = 240
         r = run_scenario("paper-position-only", overrides={**EQ, "simulation.record_interval": H, "simulation.order": order},
                          t_end=n * H, macro_step=H, plots=False)
-        if r.summary["status"] != "ok":
-            grew = True
-        else:
-            qd = r["qd"]
-            a = np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
-            grew = a[-30:].mean() > a[5:35].mean()
-        assert grew != stable, f"{order}, H = {f} x {Hs:.3g} s: expected {'stable' if stable else 'growing'} ({r.summary.get('failure')})"
+        g = _run_growth(r)
+        print(f"paper {order}, H = {f} x predicted: growth {g:.3g} ({r.summary['status']})")
+        assert (g < 1.0 and r.summary["status"] == "ok") if stable else (g > GROWTH), \
+            f"{order}, H = {f} x {Hs:.3g} s: growth {g:.3g} ({r.summary.get('failure')})"
 
 
 def test_linearize_command_writes_files(tmp_path):
-    pytest.importorskip("exudyn")
-    import argparse
-    from cosim.linear_scenario import add_linearize_parser, linearize_command
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers(dest="command")
-    add_linearize_parser(sub)
-    args = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots",
-                              "--no-labels", "--macro-step", "5e-4"])
-    assert linearize_command(args) == 0
+    from cosim.cli import main
+    args_argv = ["linearize", "paper-position-only", "--out", str(tmp_path), "--fmi", "2", "--no-plots",
+                 "--no-labels", "--macro-step", "5e-4"]
+    assert main(args_argv) == 0
     poles = json.loads((tmp_path / "poles.json").read_text())
     stab = json.loads((tmp_path / "stability.json").read_text())
     assert len(poles["continuous_poles"]) == 40 and poles["macro_step_s"] == 5e-4
     assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3  # the default 0.5 ms sits inside, 1 ms outside
-    bad = parser.parse_args(["linearize", "paper-position-only", "--out", str(tmp_path), "--set", "controller.nokey=1"])
-    assert linearize_command(bad) == 1
+    bad_argv = ["linearize", "paper-position-only", "--out", str(tmp_path), "--set", "controller.nokey=1"]
+    assert main(bad_argv) == 1
 
 
 @pytest.fixture(scope="module")
 def paper_loop_settled():
     """The paper experiment as specified, linearized at t = 0.5 s (object weight on the contacts)."""
-    pytest.importorskip("exudyn")
-    from cosim.linear_scenario import linearize_scenario
+    from cosim.analysis.scenario_linearization import linearize_scenario
     return linearize_scenario("paper-position-only", {"simulation.fmi_version": 2}, t_op=0.5, label_modes=True)
 
 
@@ -273,7 +280,7 @@ def test_paper_object_poles_on_the_trajectory(paper_loop_settled):
 # ---------------------------------------------------------------- the continuous plant linearization
 def test_paper_closed_loop_continuous_and_one_step_methods_agree(paper_loop):
     """Closed-loop poles with the plant linearized from its rates vs from its RK4 one-step map."""
-    from cosim.linear_scenario import linearize_scenario
+    from cosim.analysis.scenario_linearization import linearize_scenario
     loop, _ = paper_loop
     assert loop.plant.method == "one-step"  # auto: explicit RK4 plant
     cont, _ = linearize_scenario("paper-position-only", EQ, plant_kwargs={"method": "continuous"})
@@ -296,8 +303,7 @@ def test_paper_closed_loop_continuous_and_one_step_methods_agree(paper_loop):
 @pytest.fixture(scope="module")
 def flexible_loop():
     """flexible-squeeze (generalized-alpha plant, stiff beam) linearized at t = 0.5 s (squeeze established)."""
-    pytest.importorskip("exudyn")
-    from cosim.linear_scenario import linearize_scenario
+    from cosim.analysis.scenario_linearization import linearize_scenario
     return linearize_scenario("flexible-squeeze", t_op=0.5)
 
 
@@ -315,7 +321,7 @@ def test_flexible_squeeze_continuous_loop_is_stable(flexible_loop):
 
 
 def test_flexible_squeeze_max_stable_macro_step_matches_cosim(flexible_loop):
-    """0.5 ms and 0.8 x predicted: stable co-simulation; 1.2 x predicted: diverges (plant at a 50 us step).
+    """0.5 ms and 0.8 x predicted: stable co-simulation; 1.2 x predicted: grows by GROWTH (plant at a 50 us step).
 
     With the scenario's 0.25 ms generalized-alpha step the co-simulation stays stable at 1.2 x:
     the integrator's numerical damping of the fast arm modes; at 50 us it follows the
@@ -330,29 +336,21 @@ def test_flexible_squeeze_max_stable_macro_step_matches_cosim(flexible_loop):
         n = 240
         r = run_scenario("flexible-squeeze", overrides={"simulation.record_interval": H, **ov}, t_end=n * H,
                          macro_step=H, plots=False)
-        if r.summary["status"] != "ok":
-            grew = True
-        else:
-            qd = r["qd"]
-            a = np.max(np.abs(qd[2:] - 2 * qd[1:-1] + qd[:-2]), axis=1)
-            grew = a[-30:].mean() > a[5:35].mean()
-        assert grew != stable, f"H = {H:.4g} s: expected {'stable' if stable else 'growing'} ({r.summary.get('failure')})"
+        g = _run_growth(r)
+        print(f"flexible-squeeze, H = {H:.4g} s: growth {g:.3g} ({r.summary['status']})")
+        assert (g < 1.0 and r.summary["status"] == "ok") if stable else (g > GROWTH), \
+            f"H = {H:.4g} s: growth {g:.3g} ({r.summary.get('failure')})"
 
 
 @pytest.mark.filterwarnings("ignore:logm result may be inaccurate")
 def test_linearize_command_flexible_squeeze(tmp_path):
-    pytest.importorskip("exudyn")
-    import argparse
-    from cosim.linear_scenario import add_linearize_parser, linearize_command
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers(dest="command")
-    add_linearize_parser(sub)
-    args = parser.parse_args(["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels"])
-    assert linearize_command(args) == 0
+    from cosim.cli import main
+    args_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels"]
+    assert main(args_argv) == 0
     poles = json.loads((tmp_path / "poles.json").read_text())
     stab = json.loads((tmp_path / "stability.json").read_text())
     assert poles["plant_linearization_method"] == "continuous" and len(poles["continuous_poles"]) == 88
     assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3
-    forced = parser.parse_args(["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels",
-                                "--plant-method", "one-step"])
-    assert linearize_command(forced) == 1  # no real logm: a clear error, not a crash
+    forced_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels",
+                   "--plant-method", "one-step"]
+    assert main(forced_argv) == 1  # no real logm: a clear error, not a crash
