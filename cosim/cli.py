@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
     common(r)
     r.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--fmu-io", type=Path, metavar="DIR",
+                   help="also write the controller FMU's inputs and outputs at every macro step in the FMI "
+                        "cross-check layout (<model>_in.csv, <model>_ref.csv, <model>_ref.opt) for a replay")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     s = sub.add_parser("sweep", help="run a scenario over parameter values in parallel (Dask)")
     common(s)
@@ -94,7 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from .master import run_scenario
 
             res = run_scenario(args.scenario, args.out, fmu=args.fmu, overrides=ov, progress=not args.quiet,
-                               plots=not args.no_plots)
+                               plots=not args.no_plots, fmu_io=args.fmu_io)
             s = res.summary
             print(f"{s['scenario']}: {s['status']}, t = {s['t_reached']:.4g} s, wall {s['wall_time_s']:.1f} s "
                   f"(realtime factor {s['realtime_factor'] or 0:.3g}); results in {args.out}")

@@ -118,10 +118,12 @@ class CoSimulation:
     fmu_factory
         Callable ``(path, fmi_version) -> ControllerFMU``-like object (tests); default
         :class:`~cosim.fmu_io.ControllerFMU`.
+    fmu_io
+        Directory for the FMU replay files (:mod:`cosim.fmu_replay`); ``None``: none.
     """
 
     def __init__(self, scenario: Scenario, fmu: str | Path | None = None, plant_factory: Any = None,
-                 progress: bool = False, fmu_factory: Any = None) -> None:
+                 progress: bool = False, fmu_factory: Any = None, fmu_io: str | Path | None = None) -> None:
         from fmu_controller.robot import load_robot
 
         self.scenario = scenario
@@ -135,6 +137,7 @@ class CoSimulation:
             from plant_exudyn import build_plant as plant_factory  # noqa: N813
         self.plant_factory = plant_factory
         self.progress = progress
+        self.fmu_io = None if fmu_io is None else Path(fmu_io)
 
     # ------------------------------------------------------------------ helpers
     def _build_plant(self, disturbance: Any = None) -> Any:
@@ -228,13 +231,14 @@ class CoSimulation:
         max_qd = 0.0
         wall0 = _time.perf_counter()
         bar = None
-        m = None
+        m = replay = None
         try:
             m = plant.measure()
             p0 = np.array(m["object_position"], dtype=float)
             R0 = np.array(m["object_R"], dtype=float)
             initialize_controller(fmu, sc, tb, refs, m, u, y, t0)
             tau_applied[:] = y[s_tau]  # Jacobi: the output available at t0
+            replay = self._replay_writer(u, y, t0, H) if self.fmu_io is not None else None
             if self.progress:
                 from tqdm import tqdm
                 bar = tqdm(total=n_steps, file=sys.stderr, unit="step", mininterval=0.5,
@@ -277,6 +281,8 @@ class CoSimulation:
                 fmu.get_outputs()
                 if not math.isfinite(float(y.sum())):
                     raise _Failure("non-finite controller output (tau or diagnostics)")
+                if replay is not None:
+                    replay.step(t)
                 if dist is not None:
                     w = dist.evaluate(t)
                 if k % rec_every == 0 or k == n_steps:
@@ -311,6 +317,8 @@ class CoSimulation:
         finally:
             if bar is not None:
                 bar.close()
+            if replay is not None:
+                replay.close()
         wall = _time.perf_counter() - wall0
         if state["failure"] is not None and m is not None:
             # keep the last measurement (at the failure time) in the time series
@@ -322,6 +330,16 @@ class CoSimulation:
         fmu.close()
         summary = self._summary(rec, state, wall, max_drift, max_rot, max_qd, p0 if m is not None else None, R0 if m is not None else None)
         return Result(summary, rec, sc)
+
+    def _replay_writer(self, u: np.ndarray, y: np.ndarray, t0: float, H: float) -> Any:
+        from fmu_controller.model_description import model_identifier
+
+        from .fmu_replay import FMUReplayWriter
+
+        sc, tb = self.scenario, self.table
+        return FMUReplayWriter(self.fmu_io, model_identifier(self.robot, sc.fmi_version), sc.fmi_version, self.robot,
+                               [(c.target, s) for c, s in tb.inputs], [(c.source, s) for c, s in tb.outputs],
+                               u, y, t0, H, sc.t_end, sc.controller, self.fmu_file)
 
     @staticmethod
     def _record(row, u, y, m, sl_in, sl_out, sl_pl, sl_pos, sl_eul, sl_w, w) -> None:
@@ -395,7 +413,7 @@ class CoSimulation:
 def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], out_dir: str | Path | None = None, *,
                  fmu: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
                  progress: bool = False, plots: bool = True, plant_factory: Any = None, fmu_factory: Any = None,
-                 **kwargs: Any) -> Result:
+                 fmu_io: str | Path | None = None, **kwargs: Any) -> Result:
     """Run a scenario and (optionally) write its results.
 
     Parameters
@@ -412,6 +430,8 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
         Progress bar on stderr; write PNG plots with the results.
     plant_factory, fmu_factory
         Replace ``plant_exudyn.build_plant`` and :class:`~cosim.fmu_io.ControllerFMU` (tests).
+    fmu_io
+        Directory for the FMU replay files in the FMI cross-check layout (:mod:`cosim.fmu_replay`).
     **kwargs
         Shortcuts ``t_end``, ``macro_step``, ``fmi_version``, ``order``, ``record_interval``,
         ``qd_max``, ``object_drift_max`` (-> ``simulation.<key>``); any other ``a__b=v`` means
@@ -429,7 +449,8 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
             continue
         ov[f"simulation.{key}" if key in SIM_SHORTCUTS else key.replace("__", ".")] = v
     scenario = load_scenario(scenario_or_path, ov)
-    sim = CoSimulation(scenario, fmu=fmu, plant_factory=plant_factory, progress=progress, fmu_factory=fmu_factory)
+    sim = CoSimulation(scenario, fmu=fmu, plant_factory=plant_factory, progress=progress, fmu_factory=fmu_factory,
+                       fmu_io=fmu_io)
     result = sim.run()
     if out_dir is not None:
         result.write(out_dir, plots=plots)
