@@ -1,4 +1,4 @@
-"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep`` (also ``python -m cosim``)."""
+"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim export-ssp`` (also ``python -m cosim``)."""
 from __future__ import annotations
 
 import argparse
@@ -42,6 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
     s.add_argument("--scheduler", choices=("distributed", "processes", "threads", "sync"), default="distributed",
                    help="Dask scheduler (default: a LocalCluster)")
+    e = sub.add_parser("export-ssp", help="write the scenario's controller FMU and parameters as an SSP 1.0 archive")
+    e.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    e.add_argument("--out", required=True, type=Path, help="output directory (gets <scenario>.ssp)")
+    e.add_argument("--fmu", type=Path, help="controller FMU to ship (default: the built FMI 2 FMU of the scenario's robot)")
+    e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set controller.kP=0.3 (repeatable; VALUE is TOML)")
     from .linear_scenario import add_linearize_parser
 
     add_linearize_parser(sub)
@@ -90,6 +96,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             except (tomllib.TOMLDecodeError, IndexError):
                 desc = ""
             print(f"{name:34s} {desc}")
+        return 0
+    if args.command == "export-ssp":
+        from .scenario import parse_override
+        from .ssp import export_ssp
+
+        try:
+            path = export_ssp(args.scenario, args.out, fmu=args.fmu, overrides=dict(parse_override(s) for s in args.set))
+        except (ScenarioError, FileNotFoundError) as exc:
+            print(f"cosim: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {path}")
         return 0
     try:
         ov = _overrides(args)
