@@ -37,6 +37,12 @@ __all__ = [
     "LOG_CATEGORIES",
     "UNITS",
     "DEFAULT_STEP_SIZE",
+    "DEFAULT_STOP_TIME",
+    "AUTHOR",
+    "LICENSE",
+    "COPYRIGHT",
+    "fmu_version",
+    "element_labels",
     "model_identifier",
     "source_files",
     "scalar_names",
@@ -74,6 +80,63 @@ UNITS: dict[str, dict[str, int]] = {
 
 #: Default communication step size [s] written into ``DefaultExperiment``.
 DEFAULT_STEP_SIZE = 0.0005
+#: ``DefaultExperiment`` stop time [s]: the length of the paper's experiments (sec. VII).
+#: No ``tolerance``: the FMU has no integrator, a relative tolerance would mean nothing.
+DEFAULT_STOP_TIME = 20.0
+#: ``author`` attribute of the model description.
+AUTHOR = "object-impedance-cosim contributors"
+#: ``license`` attribute (the full text is in the FMU's ``documentation/licenses/license.txt``
+#: and in the repository's ``LICENSE``).
+LICENSE = "MIT License (SPDX: MIT), see documentation/licenses/license.txt"
+#: ``copyright`` attribute.
+COPYRIGHT = "Copyright (c) 2026 object-impedance-cosim contributors"
+
+_PAIR_NAMES = ("f", "t")  # force / torque rows of a rigid contact
+_AXES = ("x", "y", "z")
+
+
+def fmu_version() -> str:
+    """``version`` attribute: the version of the installed project (``pyproject.toml``)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("object-impedance-cosim")
+    except metadata.PackageNotFoundError:  # a source tree on sys.path, not installed
+        import tomllib
+
+        pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+        return tomllib.loads(pyproject.read_text())["project"]["version"]
+
+
+def element_labels(var: Var, robot: RobotModel) -> list[str] | None:
+    """What each element of ``var`` is, from the URDF (``None``: no per-element meaning).
+
+    Joint vectors: ``joint <URDF joint name>``; contact vectors (``f``): ``contact <frame>
+    f_x`` ... (``t_x`` ... torque rows of rigid contacts); grasp offsets: ``contact <frame>
+    p_x`` ... ``r_z``; pair vectors: ``pair (<frame i>, <frame j>)``.
+    """
+    if not var.shape or len(var.shape) != 1 or not isinstance(var.shape[0], str):
+        return None
+    dim = var.shape[0]
+    contacts = [c.name for c in robot.contacts]
+    if dim == "nq":
+        return [f"joint {n}" for n in robot.joint_names]
+    if dim == "nx":
+        rows = [f"f_{a}" for a in _AXES] + ([f"t_{a}" for a in _AXES] if robot.contact_rows == 6 else [])
+        return [f"contact {c} {r}" for c in contacts for r in rows]
+    if dim == "nc6":
+        return [f"contact {c} {r}" for c in contacts for r in [f"p_{a}" for a in _AXES] + [f"r_{a}" for a in _AXES]]
+    if dim == "npairs":
+        return [f"pair ({contacts[i]}, {contacts[j]})" for i in range(len(contacts)) for j in range(i + 1, len(contacts))]
+    return None
+
+
+def _array_description(var: Var, robot: RobotModel) -> str:
+    """FMI 3 description of an array: the declared one plus the order of its elements."""
+    labels = element_labels(var, robot)
+    if labels is None:
+        return var.description
+    return f"{var.description}; elements: {', '.join(labels)}"
 
 _FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
@@ -167,6 +230,7 @@ def _root(robot: RobotModel, fmi_version: int, token_attr: dict[str, str]) -> ET
     attrs = {"fmiVersion": f"{fmi_version}.0", "modelName": model_identifier(robot, fmi_version), **token_attr,
              "description": f"Multi-priority object impedance controller for {robot.name} "
                             f"({robot.nq} joints, {robot.n_contacts} {robot.contact_kind} contacts)",
+             "author": AUTHOR, "version": fmu_version(), "copyright": COPYRIGHT, "license": LICENSE,
              "generationTool": "fmu_controller",
              "variableNamingConvention": "structured"}
     if fmi_version == 2:
@@ -174,17 +238,23 @@ def _root(robot: RobotModel, fmi_version: int, token_attr: dict[str, str]) -> ET
     return ET.Element("fmiModelDescription", attrs)
 
 
-def _variable_attrs(var: Var, name: str, vr: int) -> dict[str, str]:
+def _variable_attrs(var: Var, name: str, vr: int, description: str | None = None) -> dict[str, str]:
     """Name, value reference, description, causality, variability and initial of a variable."""
     attrs = {"name": name, "valueReference": str(vr)}
-    if var.description:
-        attrs["description"] = var.description
+    description = var.description if description is None else description
+    if description:
+        attrs["description"] = description
     attrs["causality"] = var.causality
     attrs["variability"] = var.variability
     init = _initial(var)
     if init:
         attrs["initial"] = init
     return attrs
+
+
+def _default_experiment(root: ET.Element) -> None:
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime=repr(DEFAULT_STOP_TIME),
+                  stepSize=repr(DEFAULT_STEP_SIZE))
 
 
 def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
@@ -207,7 +277,7 @@ def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
         ET.SubElement(sf, "File", name=f)
     _unit_definitions(root, 2)
     _log_categories(root)
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(DEFAULT_STEP_SIZE))
+    _default_experiment(root)
     mv = ET.SubElement(root, "ModelVariables")
     vrs = value_references(robot)
     outputs: list[int] = []
@@ -216,9 +286,11 @@ def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
         _check_unit(var)
         names = scalar_names(var, robot)
         starts = start_values(var, robot)
+        labels = element_labels(var, robot)
         for k, name in enumerate(names):
             index += 1
-            sv = ET.SubElement(mv, "ScalarVariable", _variable_attrs(var, name, vrs[var.name] + k))
+            desc = f"{labels[k]}: {var.description}" if labels else var.description
+            sv = ET.SubElement(mv, "ScalarVariable", _variable_attrs(var, name, vrs[var.name] + k, desc))
             tattrs: dict[str, str] = {}
             if var.causality != "output":
                 tattrs["start"] = _fmt(var, starts[k])
@@ -260,7 +332,7 @@ def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
     })
     _unit_definitions(root, 3)
     _log_categories(root)
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(DEFAULT_STEP_SIZE))
+    _default_experiment(root)
     mv = ET.SubElement(root, "ModelVariables")
     ET.SubElement(mv, "Float64", name="time", valueReference="0", causality="independent",
                   variability="continuous", description="simulation time", unit="s")
@@ -268,7 +340,7 @@ def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
     outputs: list[int] = []
     for var in VARIABLES:
         _check_unit(var)
-        attrs = _variable_attrs(var, var.name, vrs[var.name])
+        attrs = _variable_attrs(var, var.name, vrs[var.name], _array_description(var, robot))
         if var.unit and var.type == "Real":
             attrs["unit"] = var.unit
         if var.type != "Boolean":

@@ -9,8 +9,10 @@ An FMU built by :func:`build_fmu` is a zip archive holding
 * ``sources/``: every C file and header needed to rebuild the binary, including the
   generated ``robot_data.*``, ``model_vars.*`` and ``fmu_info.h`` (FMI 2 lists the ``.c``
   files in ``SourceFiles``; FMI 3 ships ``sources/buildDescription.xml``),
-* ``resources/build_info.txt``: the hash of the sources and description the FMU was built
-  from, used by :func:`fmu_path` to tell whether a prebuilt FMU is current.
+* ``documentation/index.html`` and ``documentation/licenses/license.txt``
+  (:mod:`fmu_controller.documentation`, generated from the same variables and robot),
+* ``resources/build_info.txt``: the hash of the sources, description and documentation the
+  FMU was built from, used by :func:`fmu_path` to tell whether a prebuilt FMU is current.
 
 The FMI headers are not shipped: a rebuild needs them from the FMI standard (e.g. fmpy's
 ``c-code`` folder).
@@ -28,6 +30,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from .build import BuildError, compile_sources, generate_sources
+from .documentation import documentation_files
 from .model_description import build_description, model_description, model_identifier, source_files
 from .robot import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
@@ -84,10 +87,12 @@ def _stage(model: RobotModel, fmi_version: int, src: Path) -> tuple[str, list[st
     return xml, names
 
 
-def _build_hash(xml: str, src: Path, names: Sequence[str]) -> str:
+def _build_hash(xml: str, src: Path, names: Sequence[str], docs: dict[str, bytes]) -> str:
     h = hashlib.sha256(xml.encode())
     for n in sorted(names):
         h.update(n.encode() + b"\0" + (src / n).read_bytes() + b"\0")
+    for n in sorted(docs):
+        h.update(n.encode() + b"\0" + docs[n] + b"\0")
     return h.hexdigest()
 
 
@@ -134,7 +139,10 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
             _add(zf, f"binaries/{folder}/{ident}{ext}", lib.read_bytes(), executable=True)
             for n in names:
                 _add(zf, f"sources/{n}", (src / n).read_bytes())
-            _add(zf, "resources/build_info.txt", (_build_hash(xml, src, names) + "\n").encode())
+            docs = documentation_files(model, fmi_version)
+            for n, data in docs.items():
+                _add(zf, n, data)
+            _add(zf, "resources/build_info.txt", (_build_hash(xml, src, names, docs) + "\n").encode())
         target = out_dir / f"{ident}.fmu"
         # atomic publish, safe when several processes build the same FMU at once
         fd, part = tempfile.mkstemp(prefix=f".{ident}.", suffix=".part", dir=out_dir)
@@ -160,7 +168,7 @@ def _current_hash(model: RobotModel, fmi_version: int) -> str:
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "sources"
         xml, names = _stage(model, fmi_version, src)
-        return _build_hash(xml, src, names)
+        return _build_hash(xml, src, names, documentation_files(model, fmi_version))
 
 
 def _stored_hash(fmu: Path) -> str | None:
