@@ -74,10 +74,6 @@ def write_ref_opt(path: str | Path, start: float, stop: float, step: float, rel_
     Path(path).write_text(f"StartTime,{start!r}\nStopTime,{stop!r}\nStepSize,{step!r}\nRelTol,{rel_tol!r}\n")
 
 
-def _fmt(x: float) -> str:
-    return repr(float(x))
-
-
 class FMUReplayWriter:
     """Writes the replay files of one run while it runs (see the module docstring).
 
@@ -113,7 +109,7 @@ class FMUReplayWriter:
         self.model, self.fmi_version = model, fmi_version
         self.t0, self.h = float(t0), float(step_size)
         self._u, self._y = u, y
-        self._prev = u.copy()
+        self._prev = ""
         self._t_last = self.t0
         self._in_groups = [s for _, s in inputs]
         self._out_groups = [s for _, s in outputs]
@@ -142,18 +138,22 @@ class FMUReplayWriter:
         """``out_dir/<model><suffix>``."""
         return self.dir / f"{self.model}{suffix}"
 
-    def _row(self, t: float, buf: np.ndarray, groups: Sequence[slice]) -> str:
+    def _values(self, buf: np.ndarray, groups: Sequence[slice]) -> str:
+        """The formatted values of ``buf`` (without the time), ``","`` between columns."""
+        vals = list(map(repr, buf.tolist()))
         if self.fmi_version == 2:
-            return ",".join(map(_fmt, (t, *buf.tolist()))) + "\n"
-        return ",".join([_fmt(t)] + [" ".join(map(_fmt, buf[s].tolist())) for s in groups]) + "\n"
+            return ",".join(vals)
+        return ",".join([" ".join(vals[s]) for s in groups])
 
     def step(self, t: float) -> None:
         """Record the macro step ``doStep(t, H)`` just taken: inputs at ``t``, outputs at ``t + H``."""
-        if self._k > 0:
-            self._fin.write(self._row(t, self._prev, self._in_groups))
-        self._fin.write(self._row(t, self._u, self._in_groups))
-        self._fref.write(self._row(t + self.h, self._y, self._out_groups))
-        self._prev[:] = self._u
+        ts = repr(float(t))
+        u = self._values(self._u, self._in_groups)
+        if self._k > 0:  # the end of the previous step: its inputs, formatted then
+            self._fin.write(f"{ts},{self._prev}\n")
+        self._fin.write(f"{ts},{u}\n")
+        self._fref.write(f"{float(t) + self.h!r},{self._values(self._y, self._out_groups)}\n")
+        self._prev = u
         self._t_last = t + self.h
         self._k += 1
 
