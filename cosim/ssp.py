@@ -212,6 +212,11 @@ def export_ssp(scenario: Any, out_dir: str | Path, *, fmu: str | Path | None = N
     fmu_file = Path(fmu) if fmu is not None else default_fmu_path(sc.robot, 2)
     if not fmu_file.is_file():
         raise FileNotFoundError(f"controller FMU not found: {fmu_file}")
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_file), validate=False)
+    if md.fmiVersion != "2.0":
+        raise ScenarioError(f"{fmu_file}: export-ssp needs the FMI 2 controller FMU, this one is FMI {md.fmiVersion}")
     model = model_identifier(robot, 2)
     fmu_arc, ssv_arc = f"resources/{model}.fmu", f"resources/{sc.name}.ssv"
     ssd = system_structure(robot, sc.name, fmu_arc, ssv_arc if sc.controller else None, 0.0, sc.t_end,

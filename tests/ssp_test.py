@@ -264,4 +264,6 @@ def test_cli_export_ssp(tmp_path):
 def test_fmi3_is_refused_with_a_reason(tmp_path):
     with pytest.raises(ScenarioError, match="FMI 2"):
         export_ssp(SCENARIO, tmp_path, fmu=built_fmu("two_arm_humanoid", 2), fmi_version=3)
+    with pytest.raises(ScenarioError, match="FMI 3.0"):
+        export_ssp(SCENARIO, tmp_path, fmu=built_fmu("two_arm_humanoid", 3))
     assert not list(tmp_path.iterdir())
