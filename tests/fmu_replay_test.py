@@ -153,10 +153,13 @@ def test_fmpy_reproduces_ref(replay):
 
 def test_libcosim_reproduces_ref(replay):
     v, d, model, _ = replay
-    if v == 3:
-        pytest.skip("libcosim (libcosimpy 0.0.6) loads FMI 1 and 2 FMUs only (second_master_test.py)")
     from second_master_test import CosimExecution, CosimLocalSlave, CosimManipulator, CosimObserver, \
         get_last_error_message
+
+    if v == 3:  # libcosim (libcosimpy 0.0.6) loads FMI 1 and 2 FMUs only: it refuses the copy cleanly
+        assert not CosimLocalSlave(fmu_path=str(d / f"{model}.fmu"), instance_name="ctl3").ptr()
+        assert "Unsupported FMI version" in get_last_error_message()
+        return
 
     opt = read_ref_opt_file(str(d / f"{model}_ref.opt"))
     ref = read_csv(d / f"{model}_ref.csv")
