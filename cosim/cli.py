@@ -1,4 +1,5 @@
-"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim linearize`` (also ``python -m cosim``)."""
+"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim linearize``, ``cosim export-ssp``
+(also ``python -m cosim``)."""
 from __future__ import annotations
 
 import argparse
@@ -31,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
     common(r)
     r.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--fmu-io", type=Path, metavar="DIR",
+                   help="also write the controller FMU's inputs and outputs at every macro step in the FMI "
+                        "cross-check layout (<model>_in.csv, <model>_ref.csv, <model>_ref.opt) for a replay")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     s = sub.add_parser("sweep", help="run a scenario over parameter values in parallel (Dask)")
     common(s)
@@ -39,6 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
     s.add_argument("--scheduler", choices=("distributed", "processes", "threads", "sync"), default="distributed",
                    help="Dask scheduler (default: a LocalCluster)")
+    e = sub.add_parser("export-ssp", help="write the scenario's controller FMU and parameters as an SSP 1.0 archive")
+    e.add_argument("scenario", help="built-in scenario name or path to a .toml file")
+    e.add_argument("--out", required=True, type=Path, help="output directory (gets <scenario>.ssp)")
+    e.add_argument("--fmu", type=Path, help="controller FMU to ship (default: the built FMI 2 FMU of the scenario's robot)")
+    e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set controller.kP=0.3 (repeatable; VALUE is TOML)")
     _add_linearize_parser(sub)
     return p
 
@@ -144,13 +154,24 @@ def main(argv: Sequence[str] | None = None) -> int:
                 desc = ""
             print(f"{name:34s} {desc}")
         return 0
+    if args.command == "export-ssp":
+        from .scenario import parse_override
+        from .ssp import export_ssp
+
+        try:
+            path = export_ssp(args.scenario, args.out, fmu=args.fmu, overrides=dict(parse_override(s) for s in args.set))
+        except (ScenarioError, FileNotFoundError) as exc:
+            print(f"cosim: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {path}")
+        return 0
     try:
         ov = _overrides(args)
         if args.command == "run":
             from .master import run_scenario
 
             res = run_scenario(args.scenario, args.out, fmu=args.fmu, overrides=ov, progress=not args.quiet,
-                               plots=not args.no_plots)
+                               plots=not args.no_plots, fmu_io=args.fmu_io)
             s = res.summary
             print(f"{s['scenario']}: {s['status']}, t = {s['t_reached']:.4g} s, wall {s['wall_time_s']:.1f} s "
                   f"(realtime factor {s['realtime_factor'] or 0:.3g}); results in {args.out}")
