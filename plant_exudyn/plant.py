@@ -98,6 +98,7 @@ class Plant:
         self.sensors = SensorModel({"q": self.nq, "qd": self.nq, "f": self.nx}, opts.noise, opts.bias,
                                    opts.filter_time_constant, opts.seed)
         self._init_solver()
+        self._init_buffers()
 
     # ------------------------------------------------------------------ build
     def _build(self) -> None:
@@ -267,6 +268,17 @@ class Plant:
         if not ok:
             raise PlantError(0.0, f"solver initialization failed: {solver.GetErrorString()}")
 
+    def _init_buffers(self) -> None:
+        """Preallocated buffers of the per-macro-step path (:meth:`step`, :meth:`measure_control`)."""
+        nq, nx, r = self.nq, self.nx, self.robot.contact_rows
+        self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
+        self._f_version = -1
+        # per contact: (connector, marker 0, linear view, angular view or None) into self._f
+        self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
+                         for i, (cs, m0, _) in enumerate(self._contacts)]
+        self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
+                    "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
+
     # ------------------------------------------------------------------ API
     @property
     def time(self) -> float:
@@ -299,7 +311,8 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.nq,):
             raise ValueError(f"tau: need {self.nq} joint torques, got shape {tau.shape}")
-        if not np.all(np.isfinite(tau)):
+        # one reduction instead of an isfinite array; the exact test only if the sum is not finite
+        if not math.isfinite(float(tau.sum())) and not np.all(np.isfinite(tau)):
             raise ValueError(f"tau: joint torques must be finite, got NaN/inf at index {np.flatnonzero(~np.isfinite(tau)).tolist()}")
         dt = float(dt)
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -314,7 +327,8 @@ class Plant:
         dist = self.options.disturbance if self._has_object else None
         t0 = self._t
         self._version += 1
-        chunks = [(t0 + i * hs, hs, 1) for i in range(nsub)] if dist is not None else [(t0, dt, nsub)]
+        # without a disturbance the solver runs the nsub internal steps in one SolveSteps call
+        chunks = [(t0 + i * hs, hs, 1) for i in range(nsub)] if dist is not None else ((t0, dt, nsub),)
         for (ts, span, ns) in chunks:
             if dist is not None:
                 w = dist(ts)
@@ -339,31 +353,63 @@ class Plant:
             self._clock = [t0, dt, 1]
         self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
+        # divergence checks, cheap: one state fetch, reductions without temporaries, one connector
+        # output per contact (its displacement = object-side minus robot-side marker position)
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+        if not (math.isfinite(float(x.sum())) and math.isfinite(float(v.sum()))) and not (
+                np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
             raise PlantError(self._t, "state is not finite (the integration diverged; reduce step_size or check the inputs)")
-        if np.max(np.abs(v)) > 1e4:
-            raise PlantError(self._t, f"velocity {np.max(np.abs(v)):.3g} exceeds 1e4 (the integration diverged)")
+        vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
+        if vmax > 1e4:
+            raise PlantError(self._t, f"velocity {vmax:.3g} exceeds 1e4 (the integration diverged)")
         if self._has_object:
-            dmax = max(np.linalg.norm(mbs.GetMarkerOutput(m1, self._OV.Position) - mbs.GetMarkerOutput(m0, self._OV.Position))
-                       for _, m0, m1 in self._contacts)
-            if dmax > 0.5:
-                raise PlantError(self._t, f"contact deflection {dmax:.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
+            disp, OVd = mbs.GetObjectOutput, self._OV.Displacement
+            dmax2 = 0.0
+            for cs, _, _ in self._contacts:
+                d = disp(cs, OVd)
+                dd = float(d @ d)
+                if dd > dmax2:
+                    dmax2 = dd
+            if dmax2 > 0.25:
+                raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
         if self.sensors.active:
             self.sensors.update(self._true_channels(), dt)
 
     def _true_channels(self) -> dict[str, np.ndarray]:
         x = self._mbs.systemData.GetODE2Coordinates()
         v = self._mbs.systemData.GetODE2Coordinates_t()
-        return {"q": x[: self.nq], "qd": v[: self.nq], "f": self._contact_data()[0]}
+        return {"q": x[: self.nq], "qd": v[: self.nq], "f": self._contact_wrenches()}
+
+    def _contact_wrenches(self) -> np.ndarray:
+        """Contact wrenches ON the object, world frame, into the preallocated buffer (cached per state).
+
+        The connector's own output (Exudyn's spring-damper law): hands ``-A0 @ ForceLocal`` and
+        ``-A0 @ TorqueLocal`` (marker-0 frame ``A0``: 3 Exudyn calls per hand), fingertips
+        ``-Force`` (1 call).  Bitwise the values :meth:`measure` returned before the lean path.
+        """
+        if self._f_version == self._version:
+            return self._f
+        if self._has_object:
+            mbs, OV = self._mbs, self._OV
+            gmo, goo = mbs.GetMarkerOutput, mbs.GetObjectOutput
+            for cs, m0, lin, ang in self._f_views:
+                if ang is not None:
+                    A0 = gmo(m0, OV.RotationMatrix).reshape(3, 3)
+                    np.matmul(A0, goo(cs, OV.ForceLocal), out=lin)
+                    np.matmul(A0, goo(cs, OV.TorqueLocal), out=ang)
+                else:
+                    lin[:] = goo(cs, OV.Force)
+            np.negative(self._f, out=self._f)
+        self._f_version = self._version
+        return self._f
 
     def _contact_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Contact wrenches on the object, deflections and relative velocities (world frame)."""
         if self._cache is not None and self._cache[0] == self._version:
             return self._cache[1]
         nx = self.nx
-        f, dx, dv = np.zeros(nx), np.zeros(nx), np.zeros(nx)
+        f, dx, dv = self._contact_wrenches().copy(), np.zeros(nx), np.zeros(nx)
         self._cache = (self._version, (f, dx, dv))
         if not self._has_object:
             return f, dx, dv
@@ -382,11 +428,6 @@ class Plant:
                 A1 = mbs.GetMarkerOutput(m1, OV.RotationMatrix).reshape(3, 3)
                 dx[a + 3:a + 6] = A0 @ _rotvec(A0.T @ A1)
                 dv[a + 3:a + 6] = mbs.GetMarkerOutput(m1, OV.AngularVelocity) - mbs.GetMarkerOutput(m0, OV.AngularVelocity)
-                # connector outputs: spring-damper force/torque in marker-0 frame, acting on marker 0
-                f[a:a + 3] = -A0 @ mbs.GetObjectOutput(cs, OV.ForceLocal)
-                f[a + 3:a + 6] = -A0 @ mbs.GetObjectOutput(cs, OV.TorqueLocal)
-            else:
-                f[a:a + 3] = -np.asarray(mbs.GetObjectOutput(cs, OV.Force))
         return f, dx, dv
 
     def measure(self) -> dict[str, np.ndarray]:
@@ -424,6 +465,55 @@ class Plant:
         meas.update(object_position=pos, object_R=R, object_velocity=vel, object_omega=om,
                     contact_deflection=dx, contact_velocity=dv)
         return meas
+
+    def measure_control(self) -> dict[str, np.ndarray]:
+        """The per-macro-step measurement: what the controller needs and the master's checks.
+
+        The lean counterpart of :meth:`measure` for the co-simulation hot loop: one fetch of the
+        state vectors, the contact wrenches from the connectors' outputs, two node outputs for
+        the object pose, no recorded extras.
+
+        Returns
+        -------
+        dict
+            ``q``, ``qd``, ``f`` (sensor model applied), ``object_position`` and ``object_R``,
+            with the values and conventions of :meth:`measure`.  The arrays are buffers owned by
+            the plant and overwritten by the next call: copy what you keep.
+        """
+        mbs, mc, n = self._mbs, self._mc, self.nq
+        x = mbs.systemData.GetODE2Coordinates()
+        v = mbs.systemData.GetODE2Coordinates_t()
+        f = self._contact_wrenches()
+        if self.sensors.active:
+            meas = self.sensors.apply({"q": x[:n], "qd": v[:n], "f": f})
+            mc["q"][:], mc["qd"][:], mc["f"][:] = meas["q"], meas["qd"], meas["f"]
+        else:
+            mc["q"][:] = x[:n]
+            mc["qd"][:] = v[:n]
+            mc["f"][:] = f
+        if self._has_object:
+            OV, nd = self._OV, self._obj_node
+            mc["object_position"][:] = mbs.GetNodeOutput(nd, OV.Position)
+            np.matmul(mbs.GetNodeOutput(nd, OV.RotationMatrix).reshape(3, 3), self._obj_Roff, out=mc["object_R"])
+        return mc
+
+    def measure_extras(self) -> dict[str, np.ndarray]:
+        """The recorded extras of :meth:`measure` that :meth:`measure_control` leaves out (copies).
+
+        Returns
+        -------
+        dict
+            ``object_velocity``, ``object_omega`` (3 each) and ``contact_deflection``,
+            ``contact_velocity`` (nx each), as in :meth:`measure`; the sensor model is not touched.
+        """
+        _, dx, dv = self._contact_data()
+        if self._has_object:
+            mbs, OV, nd = self._mbs, self._OV, self._obj_node
+            vel = np.array(mbs.GetNodeOutput(nd, OV.Velocity))
+            om = np.array(mbs.GetNodeOutput(nd, OV.AngularVelocity))
+        else:
+            vel, om = np.full(3, np.nan), np.full(3, np.nan)
+        return {"object_velocity": vel, "object_omega": om, "contact_deflection": dx.copy(), "contact_velocity": dv.copy()}
 
     def _restart(self) -> None:
         """Re-initialize the implicit solver at the current state (consistent accelerations)."""
