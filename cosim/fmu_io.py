@@ -2,7 +2,8 @@
 
 :class:`ControllerFMU` reads the model description once, precomputes ctypes value-reference
 arrays for the packed real input and output buffers of the connection table, and calls the
-FMI C functions directly with pointers into preallocated numpy buffers: no list is built per
+FMI C functions directly (the library's ctypes functions, not fmpy's Python wrappers) with
+pointers into preallocated numpy buffers and argument tuples built once: no list is built per
 macro step.  FMI error statuses raise :class:`FMUError`.
 """
 from __future__ import annotations
@@ -185,14 +186,22 @@ class ControllerFMU:
         self._in_ptr = in_buf.ctypes.data_as(dp)
         self._out_ptr = out_buf.ctypes.data_as(dp)
         self._n_in, self._n_out = in_buf.size, out_buf.size
-        f, c = self.fmu, None
+        # the FMU's own C functions (the ctypes objects fmpy loaded, argtypes set by fmpy), called
+        # without fmpy's Python wrapper: pointers into the bound buffers, arguments prebuilt once
+        f, dll = self.fmu, self.fmu.dll
+        comp = f.component
         if self.fmi_version == 2:
-            self._set = lambda: f.fmi2SetReal(f.component, self._in_vr, self._n_in_vr, self._in_ptr)
-            self._get = lambda: f.fmi2GetReal(f.component, self._out_vr, self._n_out_vr, self._out_ptr)
+            c_set, c_get, c_step = dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep
+            self._set_args = (comp, self._in_vr, self._n_in_vr, self._in_ptr)
+            self._get_args = (comp, self._out_vr, self._n_out_vr, self._out_ptr)
         else:
-            self._set = lambda: f.fmi3SetFloat64(f.component, self._in_vr, self._n_in_vr, self._in_ptr, self._n_in)
-            self._get = lambda: f.fmi3GetFloat64(f.component, self._out_vr, self._n_out_vr, self._out_ptr, self._n_out)
-        del c
+            c_set, c_get, c_step = dll.fmi3SetFloat64, dll.fmi3GetFloat64, dll.fmi3DoStep
+            self._set_args = (comp, self._in_vr, self._n_in_vr, self._in_ptr, self._n_in)
+            self._get_args = (comp, self._out_vr, self._n_out_vr, self._out_ptr, self._n_out)
+        for fn in (c_set, c_get, c_step):
+            if fn.restype is not ctypes.c_int:
+                fn.restype = ctypes.c_int
+        self._c_set, self._c_get, self._c_step, self._comp = c_set, c_get, c_step, comp
         if self.fmi_version == 3:
             from fmpy.fmi3 import fmi3Boolean, fmi3Float64
             self._ev, self._term, self._early = fmi3Boolean(), fmi3Boolean(), fmi3Boolean()
@@ -201,19 +210,30 @@ class ControllerFMU:
                           ctypes.byref(self._last))
             self._no_set = fmi3Boolean(True)
 
+    def _status_error(self, call: str, status: int) -> FMUError:
+        names = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+        name = names[status] if 0 <= status < len(names) else str(status)
+        return FMUError(f"fmi{self.fmi_version}{call} returned {name} (status {status}); the FMU log says why")
+
     def set_inputs(self) -> None:
-        """Send the bound input buffer to the FMU."""
-        self._set()
+        """Send the bound input buffer to the FMU (one C call; status above Warning raises FMUError)."""
+        st = self._c_set(*self._set_args)
+        if st > 1:
+            raise self._status_error("SetReal" if self.fmi_version == 2 else "SetFloat64", st)
 
     def get_outputs(self) -> None:
-        """Read the FMU outputs into the bound output buffer."""
-        self._get()
+        """Read the FMU outputs into the bound output buffer (one C call)."""
+        st = self._c_get(*self._get_args)
+        if st > 1:
+            raise self._status_error("GetReal" if self.fmi_version == 2 else "GetFloat64", st)
 
     def do_step(self, t: float, h: float) -> None:
-        """doStep(t, h); raises the fmpy exception on an error status."""
+        """doStep(t, h); a status above Warning or an FMI 3 terminate request raises FMUError."""
         if self.fmi_version == 2:
-            self.fmu.fmi2DoStep(self.fmu.component, t, h, 1)
+            st = self._c_step(self._comp, t, h, 1)
         else:
-            self.fmu.fmi3DoStep(self.fmu.component, t, h, self._no_set, *self._refs)
-            if self._term.value:
-                raise FMUError(f"the FMU asked to terminate the simulation at t = {t:.6g} s")
+            st = self._c_step(self._comp, t, h, self._no_set, *self._refs)
+        if st > 1:
+            raise self._status_error("DoStep", st)
+        if self.fmi_version == 3 and self._term.value:
+            raise FMUError(f"the FMU asked to terminate the simulation at t = {t:.6g} s")

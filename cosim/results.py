@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
@@ -16,7 +17,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-__all__ = ["Channel", "Recorder", "Result", "element_labels", "SUMMARY_KEYS"]
+__all__ = ["Channel", "Recorder", "Result", "element_labels", "write_json_atomic", "SUMMARY_KEYS", "CSV_FORMAT"]
+
+#: Number format of timeseries.csv (the streamed blocks and the final file use the same one).
+CSV_FORMAT = "%.10g"
 
 #: Keys every summary.json holds (the issue's list plus status information).
 SUMMARY_KEYS = (
@@ -80,6 +84,8 @@ class Recorder:
             self.channels[c.name] = c
         self.data = np.full((n_rows, off), np.nan)
         self.n = 0
+        self._stream = None  # open timeseries.csv while streaming (see open_stream)
+        self._written = 0  # rows already written to the stream
 
     def row(self, t: float) -> np.ndarray:
         """Start a new row at time ``t`` and return it for in-place filling."""
@@ -97,10 +103,47 @@ class Recorder:
         return self.data[: self.n, self.channels[name].sl]
 
     def header(self) -> list[str]:
+        """Column names of timeseries.csv (time first, then every element with its unit)."""
         cols = ["t [s]"]
         for c in self.channels.values():
             cols += [f"{l} [{u}]" if u else l for l, u in zip(c.labels, c.units)]
         return cols
+
+    # ------------------------------------------------------------------ streaming
+    def open_stream(self, path: str | Path) -> None:
+        """Start streaming the rows to the CSV file ``path``: the header now, rows on :meth:`flush`.
+
+        The file has the layout and number format of :meth:`Result.write`, so it can be read
+        at any time up to its last complete line (a killed run keeps everything flushed).
+        """
+        self.close_stream()
+        fh = open(path, "w", encoding="utf-8")
+        fh.write(",".join(self.header()) + "\n")
+        fh.flush()
+        self._stream, self._written = fh, 0
+
+    @property
+    def streaming(self) -> bool:
+        """True while a stream is open."""
+        return self._stream is not None
+
+    def flush(self) -> None:
+        """Append the rows recorded since the last flush to the stream as one block."""
+        fh = self._stream
+        if fh is None or self.n <= self._written:
+            return
+        np.savetxt(fh, self.data[self._written:self.n], delimiter=",", fmt=CSV_FORMAT)
+        fh.flush()
+        self._written = self.n
+
+    def close_stream(self) -> None:
+        """Flush and close the stream (no-op without one)."""
+        if self._stream is not None:
+            try:
+                self.flush()
+            finally:
+                self._stream.close()
+                self._stream = None
 
 
 class Result:
@@ -148,18 +191,31 @@ class Result:
         """Write timeseries.csv, summary.json and (optionally) the PNG plots into ``out_dir``."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
+        self.recorder.close_stream()
         data = self.recorder.data[: self.recorder.n]
-        np.savetxt(out / "timeseries.csv", data, delimiter=",", header=",".join(self.recorder.header()),
-                   comments="", fmt="%.10g")
+        tmp = out / "timeseries.csv.tmp"  # replaced atomically: a streamed file is never half rewritten
+        np.savetxt(tmp, data, delimiter=",", header=",".join(self.recorder.header()), comments="", fmt=CSV_FORMAT)
+        os.replace(tmp, out / "timeseries.csv")
         if plots:
             from .plots import write_plots
             try:
                 self.summary["plots"] = [p.name for p in write_plots(self, out)]
             except Exception as exc:  # a plotting problem must not lose the results
                 self.summary["plots_error"] = f"{type(exc).__name__}: {exc}"
-        (out / "summary.json").write_text(json.dumps(_jsonable(self.summary), indent=2) + "\n")
+        write_json_atomic(out / "summary.json", self.summary)
         self.out_dir = out
         return out
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> None:
+    """Write ``obj`` as indented JSON (non-finite floats as null) through a temporary file and a rename.
+
+    A reader (or a killed writer) never sees a half-written file.
+    """
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(_jsonable(obj), indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 def _jsonable(x: Any) -> Any:
