@@ -1,4 +1,4 @@
-"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep`` (also ``python -m cosim``)."""
+"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim bench`` (also ``python -m cosim``)."""
 from __future__ import annotations
 
 import argparse
@@ -42,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .linear_scenario import add_linearize_parser
 
     add_linearize_parser(sub)
+    from .bench import add_bench_parser
+
+    add_bench_parser(sub)
     return p
 
 
@@ -76,6 +79,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from .linear_scenario import linearize_command
 
         return linearize_command(args)
+    if args.command == "bench":
+        from .bench import bench_command
+
+        return bench_command(args)
     from .scenario import ScenarioError
 
     if args.command == "scenarios":
