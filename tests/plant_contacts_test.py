@@ -138,3 +138,54 @@ def test_three_finger_rejects_flexible_and_two_hand():
         build_plant("three_finger_hand", "three_finger", object="flexible")
     with pytest.raises(ValueError, match="grasp"):
         build_plant("three_finger_hand", "two_hand")
+
+
+def _random_states(p, n, seed=1):
+    """``n`` random states near the start state (coordinates +-1 cm/rad, rates +-0.1)."""
+    st = p.get_state()
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        sysst = [a.copy() for a in st["system"]]
+        sysst[0] = sysst[0] + rng.normal(0.0, 0.01, sysst[0].shape)
+        sysst[1] = sysst[1] + rng.normal(0.0, 0.1, sysst[1].shape)
+        p.set_state({**st, "system": sysst})
+        yield
+
+
+@pytest.mark.parametrize("robot", ["two_arm_humanoid", "three_finger_hand"])
+def test_lean_measurement_equals_measure_and_the_spring_damper_law(robot):
+    """measure_control/measure_extras (the master's per-step path) against measure(), and the
+    linear contact forces against the spring-damper law on Exudyn's marker kinematics,
+    f_on_object = -(k (p1 - p0) + d (v1 - v0)), on random states; the deflection check's
+    connector displacement against the marker position difference."""
+    p = build_plant(robot)
+    mbs, OV, o, r = p.mbs, p._OV, p.options, p.robot.contact_rows
+    for _ in _random_states(p, 5):
+        mc = {k: np.array(v) for k, v in p.measure_control().items()}
+        ex = p.measure_extras()
+        m = p.measure()
+        for k in mc:
+            assert np.array_equal(mc[k], m[k]), k
+        for k in ex:
+            assert np.array_equal(ex[k], m[k]), k
+        f = mc["f"]
+        for i, (cs, m0, m1) in enumerate(p._contacts):
+            dx = mbs.GetMarkerOutput(m1, OV.Position) - mbs.GetMarkerOutput(m0, OV.Position)
+            dv = mbs.GetMarkerOutput(m1, OV.Velocity) - mbs.GetMarkerOutput(m0, OV.Velocity)
+            law = -(o.contact_stiffness * dx + o.contact_damping * dv)
+            np.testing.assert_allclose(f[i * r:i * r + 3], law, rtol=0, atol=1e-12 * np.abs(f).max())
+            np.testing.assert_allclose(mbs.GetObjectOutput(cs, OV.Displacement), dx, rtol=0, atol=1e-15)
+            assert np.abs(dx).max() > 1e-4  # the random states do deflect the contacts
+
+
+def test_deflection_check_still_fires():
+    """The per-step deflection check (now from the connector displacement) stops a torn grasp."""
+    from plant_exudyn.errors import PlantError
+
+    p = build_plant("three_finger_hand")
+    st = p.get_state()
+    sysst = [a.copy() for a in st["system"]]
+    sysst[0][-6:-3] += 0.6  # move the object 0.6 m away from the fingertips
+    p.set_state({**st, "system": sysst})
+    with pytest.raises(PlantError, match="contact deflection"):
+        p.step(np.zeros(p.nq), 1e-4)

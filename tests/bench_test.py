@@ -1,0 +1,30 @@
+"""``cosim bench --quick`` runs and writes every key (issue 8; no speed is asserted: benchmarks are not tests)."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+from cosim.bench import BENCH_KEYS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_bench_quick_writes_every_key(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "cosim", "bench", "--quick", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-3000:]
+    b = json.loads((tmp_path / "bench.json").read_text())
+    assert set(BENCH_KEYS) <= set(b)
+    assert set(BENCH_KEYS) == {"solve_steps_us", "plant_step_us", "cosim_step_us", "overhead_ratio", "fmu_dostep_us_c",
+                               "fmu_exchange_us", "realtime_factor", "sweep_runs_per_hour", "sweep_scaling"}
+    for k in ("solve_steps_us", "plant_step_us", "cosim_step_us", "overhead_ratio", "fmu_exchange_us", "sweep_scaling"):
+        assert isinstance(b[k], float) and math.isfinite(b[k]) and b[k] > 0, k
+    assert b["fmu_dostep_us_c"] is None or b["fmu_dostep_us_c"] > 0
+    assert b["overhead_ratio"] == b["overhead_ratio"]  # a number; its size is for the report, not a test
+    assert set(b["realtime_factor"]) >= {"paper-position-only", "object-push@0.5ms"}
+    assert set(b["sweep_runs_per_hour"]) == {"1", "2"} and all(v > 0 for v in b["sweep_runs_per_hour"].values())
+    for k in BENCH_KEYS:
+        assert k in r.stdout  # the printed table names every figure
