@@ -1,5 +1,10 @@
 """Timing figures of the co-simulation master (printed, never asserted).
 
+The loop figures of issue 8 (SolveSteps, plant step, master step, overhead ratio, FMU exchange,
+real-time factors, sweep scaling) are ``python -m cosim bench`` (``cosim/bench.py``); this script
+keeps what that does not cover: the raw exchange against fmpy's list-based calls for both FMI
+versions, every built-in scenario, and the full-length paper runs.
+
 Usage: ``python benchmarks/cosim_bench.py [--t-end 2] [--full]``
 
 * per-macro-step cost of the FMU exchange (packed setReal/getReal on preallocated buffers)
