@@ -273,6 +273,7 @@ class Plant:
         nq, nx, r = self.nq, self.nx, self.robot.contact_rows
         self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
         self._f_version = -1
+        self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
@@ -321,9 +322,9 @@ class Plant:
         nsub = max(1, int(math.ceil(dt / h - 1e-9)))
         hs = dt / nsub
         mbs, solver, it = self._mbs, self._solver, self._solver.it
-        if not np.array_equal(tau, self._tau):
-            mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
-            self._tau = tau.copy()
+        # set every step: cheaper than comparing first (tau changes every macro step in a co-simulation)
+        mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
+        self._tau[:] = tau
         dist = self.options.disturbance if self._has_object else None
         t0 = self._t
         self._version += 1
@@ -360,6 +361,7 @@ class Plant:
         if not (math.isfinite(float(x.sum())) and math.isfinite(float(v.sum()))) and not (
                 np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
             raise PlantError(self._t, "state is not finite (the integration diverged; reduce step_size or check the inputs)")
+        self._xv = (self._version, x, v)  # measure_control reuses this fetch of the state
         vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
         if vmax > 1e4:
             raise PlantError(self._t, f"velocity {vmax:.3g} exceeds 1e4 (the integration diverged)")
@@ -481,8 +483,11 @@ class Plant:
             the plant and overwritten by the next call: copy what you keep.
         """
         mbs, mc, n = self._mbs, self._mc, self.nq
-        x = mbs.systemData.GetODE2Coordinates()
-        v = mbs.systemData.GetODE2Coordinates_t()
+        if self._xv[0] == self._version:  # the state step() fetched for its checks
+            x, v = self._xv[1], self._xv[2]
+        else:
+            x = mbs.systemData.GetODE2Coordinates()
+            v = mbs.systemData.GetODE2Coordinates_t()
         f = self._contact_wrenches()
         if self.sensors.active:
             meas = self.sensors.apply({"q": x[:n], "qd": v[:n], "f": f})
