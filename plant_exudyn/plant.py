@@ -94,6 +94,7 @@ class Plant:
         self._t = 0.0
         self._clock = [0.0, None, 0]  # [anchor time, repeated dt, count]
         self._version = 0  # bumped whenever the state changes (cache key of the contact outputs)
+        self._cache = None
         self.sensors = SensorModel({"q": self.nq, "qd": self.nq, "f": self.nx}, opts.noise, opts.bias,
                                    opts.filter_time_constant, opts.seed)
         self._init_solver()
@@ -270,24 +271,12 @@ class Plant:
     def _init_buffers(self) -> None:
         """Preallocated buffers of the per-macro-step path (:meth:`step`, :meth:`measure_control`)."""
         nq, nx, r = self.nq, self.nx, self.robot.contact_rows
-        self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_kinematics)
-        self._dx, self._dv = np.zeros(nx), np.zeros(nx)  # relative position/velocity (dx: linear rows only)
-        self._kin_version = -1
-        from exudyn.rigidBodyUtilities import RotationMatrix2RotXYZ
-
-        self._rotxyz = RotationMatrix2RotXYZ  # Exudyn's xyz Tait-Bryan angles (the connector's relative angles)
-        o = self.options
-        self._law = (float(o.contact_stiffness), float(o.contact_damping), float(o.contact_rot_stiffness),
-                     float(o.contact_rot_damping))
-        # per contact: views (f lin, f ang, dx lin, dv lin, dv ang, A0, A0^T A1) into the buffers
-        self._kin_views = []
-        for i in range(len(self._contacts)):
-            a = i * r
-            hand = r == 6
-            self._kin_views.append((self._f[a:a + 3], self._f[a + 3:a + 6] if hand else None, self._dx[a:a + 3],
-                                    self._dv[a:a + 3], self._dv[a + 3:a + 6] if hand else None,
-                                    np.eye(3) if hand else None, np.eye(3) if hand else None))
+        self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
+        self._f_version = -1
         self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
+        # per contact: (connector, marker 0, linear view, angular view or None) into self._f
+        self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
+                         for i, (cs, m0, _) in enumerate(self._contacts)]
         self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
                     "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
 
@@ -365,8 +354,8 @@ class Plant:
             self._clock = [t0, dt, 1]
         self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
-        # divergence checks, cheap: one state fetch, reductions without temporaries, the contact
-        # deflections from the contact kinematics the next measurement uses anyway
+        # divergence checks, cheap: one state fetch, reductions without temporaries, one connector
+        # output per contact (its displacement = object-side minus robot-side marker position)
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
         if not (math.isfinite(float(x.sum())) and math.isfinite(float(v.sum()))) and not (
@@ -377,10 +366,11 @@ class Plant:
         if vmax > 1e4:
             raise PlantError(self._t, f"velocity {vmax:.3g} exceeds 1e4 (the integration diverged)")
         if self._has_object:
-            self._contact_kinematics()  # also the wrenches the next measurement returns
+            disp, OVd = mbs.GetObjectOutput, self._OV.Displacement
             dmax2 = 0.0
-            for xl in self._kin_views:
-                dd = float(xl[2] @ xl[2])
+            for cs, _, _ in self._contacts:
+                d = disp(cs, OVd)
+                dd = float(d @ d)
                 if dd > dmax2:
                     dmax2 = dd
             if dmax2 > 0.25:
@@ -393,56 +383,53 @@ class Plant:
         v = self._mbs.systemData.GetODE2Coordinates_t()
         return {"q": x[: self.nq], "qd": v[: self.nq], "f": self._contact_wrenches()}
 
-    def _contact_kinematics(self) -> None:
-        """Marker kinematics of every contact and the wrenches from the contact law (cached per state).
+    def _contact_wrenches(self) -> np.ndarray:
+        """Contact wrenches ON the object, world frame, into the preallocated buffer (cached per state).
 
-        Per contact the relative position ``dx`` and velocity ``dv`` (object side minus robot
-        side, world frame) from Exudyn's marker outputs, and the wrench ON the object from the
-        connectors' spring-damper law (isotropic stiffness/damping, zero offset):
-
-        * fingertip (``CartesianSpringDamper``): ``f = -(k dx + d dv)``;
-        * hand (``RigidBodySpringDamper``, non-intrinsic): force ``-(k dx + d dv)``, torque
-          ``-(k_r A0 rotxyz(A0^T A1) + d_r (w1 - w0))`` with ``A0``, ``A1`` the marker frames and
-          ``rotxyz`` Exudyn's xyz Tait-Bryan angles (the connector's relative angles).
-
-        This equals the connectors' own ``ForceLocal``/``TorqueLocal``/``Force`` outputs to
-        rounding (``tests/plant_contacts_test.py``, random states, 1e-12), at 4 (fingertip) or 8
-        (hand) marker outputs instead of 3-4 connector outputs, which re-evaluate both markers
-        with their Jacobians each.
+        The connector's own output (Exudyn's spring-damper law): hands ``-A0 @ ForceLocal`` and
+        ``-A0 @ TorqueLocal`` (marker-0 frame ``A0``: 3 Exudyn calls per hand), fingertips
+        ``-Force`` (1 call).  Bitwise the values :meth:`measure` returned before the lean path.
         """
-        if self._kin_version == self._version:
-            return
+        if self._f_version == self._version:
+            return self._f
         if self._has_object:
             mbs, OV = self._mbs, self._OV
-            gmo = mbs.GetMarkerOutput
-            P, V, RM, AV = OV.Position, OV.Velocity, OV.RotationMatrix, OV.AngularVelocity
-            k, d, kr, dr = self._law
-            rotxyz = self._rotxyz
-            for (cs, m0, m1), (flin, fang, xlin, vlin, vang, A0, R01) in zip(self._contacts, self._kin_views):
-                np.subtract(gmo(m1, P), gmo(m0, P), out=xlin)
-                np.subtract(gmo(m1, V), gmo(m0, V), out=vlin)
-                np.add(k * xlin, d * vlin, out=flin)
-                np.negative(flin, out=flin)
-                if fang is not None:
-                    A0[:] = gmo(m0, RM).reshape(3, 3)
-                    np.matmul(A0.T, gmo(m1, RM).reshape(3, 3), out=R01)
-                    np.subtract(gmo(m1, AV), gmo(m0, AV), out=vang)
-                    np.add(kr * (A0 @ rotxyz(R01)), dr * vang, out=fang)
-                    np.negative(fang, out=fang)
-        self._kin_version = self._version
-
-    def _contact_wrenches(self) -> np.ndarray:
-        """Contact wrenches ON the object, world frame: the plant's buffer (see :meth:`_contact_kinematics`)."""
-        self._contact_kinematics()
+            gmo, goo = mbs.GetMarkerOutput, mbs.GetObjectOutput
+            for cs, m0, lin, ang in self._f_views:
+                if ang is not None:
+                    A0 = gmo(m0, OV.RotationMatrix).reshape(3, 3)
+                    np.matmul(A0, goo(cs, OV.ForceLocal), out=lin)
+                    np.matmul(A0, goo(cs, OV.TorqueLocal), out=ang)
+                else:
+                    lin[:] = goo(cs, OV.Force)
+            np.negative(self._f, out=self._f)
+        self._f_version = self._version
         return self._f
 
     def _contact_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Contact wrenches on the object, deflections and relative velocities (world frame, copies)."""
-        self._contact_kinematics()
-        f, dx, dv = self._f.copy(), self._dx.copy(), self._dv.copy()
-        if self._has_object and self.robot.contact_rows == 6:
-            for i, (*_, A0, R01) in enumerate(self._kin_views):  # the rotation vectors only when asked
-                dx[6 * i + 3:6 * i + 6] = A0 @ _rotvec(R01)
+        """Contact wrenches on the object, deflections and relative velocities (world frame)."""
+        if self._cache is not None and self._cache[0] == self._version:
+            return self._cache[1]
+        nx = self.nx
+        f, dx, dv = self._contact_wrenches().copy(), np.zeros(nx), np.zeros(nx)
+        self._cache = (self._version, (f, dx, dv))
+        if not self._has_object:
+            return f, dx, dv
+        mbs, OV = self._mbs, self._OV
+        r = self.robot.contact_rows
+        for i, (cs, m0, m1) in enumerate(self._contacts):
+            p0 = mbs.GetMarkerOutput(m0, OV.Position)
+            p1 = mbs.GetMarkerOutput(m1, OV.Position)
+            v0 = mbs.GetMarkerOutput(m0, OV.Velocity)
+            v1 = mbs.GetMarkerOutput(m1, OV.Velocity)
+            a = i * r
+            dx[a:a + 3] = p1 - p0
+            dv[a:a + 3] = v1 - v0
+            if r == 6:
+                A0 = mbs.GetMarkerOutput(m0, OV.RotationMatrix).reshape(3, 3)
+                A1 = mbs.GetMarkerOutput(m1, OV.RotationMatrix).reshape(3, 3)
+                dx[a + 3:a + 6] = A0 @ _rotvec(A0.T @ A1)
+                dv[a + 3:a + 6] = mbs.GetMarkerOutput(m1, OV.AngularVelocity) - mbs.GetMarkerOutput(m0, OV.AngularVelocity)
         return f, dx, dv
 
     def measure(self) -> dict[str, np.ndarray]:

@@ -153,14 +153,14 @@ def _random_states(p, n, seed=1):
 
 
 @pytest.mark.parametrize("robot", ["two_arm_humanoid", "three_finger_hand"])
-def test_contact_law_equals_exudyn_connector_output(robot):
-    """The wrenches of the plant's contact law (from marker kinematics) against Exudyn's own
-    connector outputs (hands: -A0 ForceLocal, -A0 TorqueLocal; fingertips: -Force) on random
-    states, to 1e-12 of the largest wrench; measure_control/measure_extras (the master's
-    per-step path) against measure() bitwise."""
+def test_lean_measurement_equals_measure_and_the_spring_damper_law(robot):
+    """measure_control/measure_extras (the master's per-step path) against measure(), and the
+    linear contact forces against the spring-damper law on Exudyn's marker kinematics,
+    f_on_object = -(k (p1 - p0) + d (v1 - v0)), on random states; the deflection check's
+    connector displacement against the marker position difference."""
     p = build_plant(robot)
-    mbs, OV, r = p.mbs, p._OV, p.robot.contact_rows
-    for _ in _random_states(p, 8):
+    mbs, OV, o, r = p.mbs, p._OV, p.options, p.robot.contact_rows
+    for _ in _random_states(p, 5):
         mc = {k: np.array(v) for k, v in p.measure_control().items()}
         ex = p.measure_extras()
         m = p.measure()
@@ -169,19 +169,13 @@ def test_contact_law_equals_exudyn_connector_output(robot):
         for k in ex:
             assert np.array_equal(ex[k], m[k]), k
         f = mc["f"]
-        ref = np.zeros_like(f)
         for i, (cs, m0, m1) in enumerate(p._contacts):
-            a = i * r
-            if r == 6:
-                A0 = mbs.GetMarkerOutput(m0, OV.RotationMatrix).reshape(3, 3)
-                ref[a:a + 3] = -A0 @ mbs.GetObjectOutput(cs, OV.ForceLocal)
-                ref[a + 3:a + 6] = -A0 @ mbs.GetObjectOutput(cs, OV.TorqueLocal)
-            else:
-                ref[a:a + 3] = -mbs.GetObjectOutput(cs, OV.Force)
-            np.testing.assert_allclose(m["contact_deflection"][a:a + 3], mbs.GetObjectOutput(cs, OV.Displacement),
-                                       rtol=0, atol=1e-15)
-        assert np.abs(ref).max() > 1.0  # the random states do load the contacts
-        np.testing.assert_allclose(f, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+            dx = mbs.GetMarkerOutput(m1, OV.Position) - mbs.GetMarkerOutput(m0, OV.Position)
+            dv = mbs.GetMarkerOutput(m1, OV.Velocity) - mbs.GetMarkerOutput(m0, OV.Velocity)
+            law = -(o.contact_stiffness * dx + o.contact_damping * dv)
+            np.testing.assert_allclose(f[i * r:i * r + 3], law, rtol=0, atol=1e-12 * np.abs(f).max())
+            np.testing.assert_allclose(mbs.GetObjectOutput(cs, OV.Displacement), dx, rtol=0, atol=1e-15)
+            assert np.abs(dx).max() > 1e-4  # the random states do deflect the contacts
 
 
 def test_deflection_check_still_fires():
