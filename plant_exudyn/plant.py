@@ -273,6 +273,7 @@ class Plant:
         nq, nx, r = self.nq, self.nx, self.robot.contact_rows
         self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
         self._f_version = -1
+        self._d3 = np.zeros(3)  # scratch of the deflection check
         self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
@@ -354,8 +355,8 @@ class Plant:
             self._clock = [t0, dt, 1]
         self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
-        # divergence checks, cheap: one state fetch, reductions without temporaries, one connector
-        # output per contact (its displacement = object-side minus robot-side marker position)
+        # divergence checks, cheap: one state fetch, reductions without temporaries, two marker
+        # positions per contact (a connector's Displacement output costs more than both)
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
         if not (math.isfinite(float(x.sum())) and math.isfinite(float(v.sum()))) and not (
@@ -366,11 +367,11 @@ class Plant:
         if vmax > 1e4:
             raise PlantError(self._t, f"velocity {vmax:.3g} exceeds 1e4 (the integration diverged)")
         if self._has_object:
-            disp, OVd = mbs.GetObjectOutput, self._OV.Displacement
+            gmo, P = mbs.GetMarkerOutput, self._OV.Position
             dmax2 = 0.0
-            for cs, _, _ in self._contacts:
-                d = disp(cs, OVd)
-                dd = float(d @ d)
+            for cs, m0, m1 in self._contacts:
+                np.subtract(gmo(m1, P), gmo(m0, P), out=self._d3)
+                dd = float(self._d3 @ self._d3)
                 if dd > dmax2:
                     dmax2 = dd
             if dmax2 > 0.25:

@@ -154,13 +154,17 @@ def _random_states(p, n, seed=1):
 
 @pytest.mark.parametrize("robot", ["two_arm_humanoid", "three_finger_hand"])
 def test_lean_measurement_equals_measure_and_the_spring_damper_law(robot):
-    """measure_control/measure_extras (the master's per-step path) against measure(), and the
-    linear contact forces against the spring-damper law on Exudyn's marker kinematics,
-    f_on_object = -(k (p1 - p0) + d (v1 - v0)), on random states; the deflection check's
-    connector displacement against the marker position difference."""
+    """measure_control/measure_extras (the master's per-step path) against measure() bitwise, and
+    the wrenches against the spring-damper law on Exudyn's marker kinematics on random states,
+    to 1e-12 of the largest wrench: fingertips f = -(k dx + d dv); hands force -(k dx + d dv),
+    torque -(k_r A0 rotxyz(A0^T A1) + d_r (w1 - w0)) (xyz Tait-Bryan angles, the connector's
+    relative angles); dx, dv object side minus robot side."""
+    from exudyn.rigidBodyUtilities import RotationMatrix2RotXYZ
+
     p = build_plant(robot)
     mbs, OV, o, r = p.mbs, p._OV, p.options, p.robot.contact_rows
-    for _ in _random_states(p, 5):
+    g = mbs.GetMarkerOutput
+    for _ in _random_states(p, 8):
         mc = {k: np.array(v) for k, v in p.measure_control().items()}
         ex = p.measure_extras()
         m = p.measure()
@@ -169,13 +173,19 @@ def test_lean_measurement_equals_measure_and_the_spring_damper_law(robot):
         for k in ex:
             assert np.array_equal(ex[k], m[k]), k
         f = mc["f"]
+        law = np.zeros_like(f)
         for i, (cs, m0, m1) in enumerate(p._contacts):
-            dx = mbs.GetMarkerOutput(m1, OV.Position) - mbs.GetMarkerOutput(m0, OV.Position)
-            dv = mbs.GetMarkerOutput(m1, OV.Velocity) - mbs.GetMarkerOutput(m0, OV.Velocity)
-            law = -(o.contact_stiffness * dx + o.contact_damping * dv)
-            np.testing.assert_allclose(f[i * r:i * r + 3], law, rtol=0, atol=1e-12 * np.abs(f).max())
-            np.testing.assert_allclose(mbs.GetObjectOutput(cs, OV.Displacement), dx, rtol=0, atol=1e-15)
+            a = i * r
+            dx = g(m1, OV.Position) - g(m0, OV.Position)
+            dv = g(m1, OV.Velocity) - g(m0, OV.Velocity)
+            law[a:a + 3] = -(o.contact_stiffness * dx + o.contact_damping * dv)
+            if r == 6:
+                A0, A1 = g(m0, OV.RotationMatrix).reshape(3, 3), g(m1, OV.RotationMatrix).reshape(3, 3)
+                dw = g(m1, OV.AngularVelocity) - g(m0, OV.AngularVelocity)
+                law[a + 3:a + 6] = -(o.contact_rot_stiffness * A0 @ RotationMatrix2RotXYZ(A0.T @ A1)
+                                     + o.contact_rot_damping * dw)
             assert np.abs(dx).max() > 1e-4  # the random states do deflect the contacts
+        np.testing.assert_allclose(f, law, rtol=0, atol=1e-12 * np.abs(law).max())
 
 
 def test_deflection_check_still_fires():
