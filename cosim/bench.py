@@ -108,7 +108,7 @@ def _cosim_figures(steps: int) -> dict[str, float]:
     plant_us = tp.t_step / n * 1e6
     # SolveSteps alone on a fresh plant, driven by the recorded torques
     p = build_plant(sc.robot, sc.grasp, **sc.plant)
-    mbs, solver, sims, kt = p.mbs, p.solver, p._sims, p._kt
+    mbs, solver, sims, kt = p.mbs, p.solver, p.simulation_settings, p.tree_object
     it = solver.it
     h = p.step_size
     nsub = max(1, int(np.ceil(H / h - 1e-9)))

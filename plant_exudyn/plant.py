@@ -595,6 +595,16 @@ class Plant:
         """
         return self._solver
 
+    @property
+    def simulation_settings(self):
+        """The ``exu.SimulationSettings`` the solver was initialized with (read access, benchmarks)."""
+        return self._sims
+
+    @property
+    def tree_object(self) -> int:
+        """Exudyn object number of the arms' ``ObjectKinematicTree`` (its ``jointForceVector`` is ``tau``)."""
+        return int(self._kt)
+
     def mass_matrix(self) -> np.ndarray:
         """Joint-space mass matrix ``M(q)`` of the arms at the current state (from Exudyn)."""
         return self._system_mass_matrix()[: self.nq, : self.nq]
