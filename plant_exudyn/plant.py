@@ -399,11 +399,11 @@ class Plant:
             for cs, m0, lin, ang in self._f_views:
                 if ang is not None:
                     A0 = gmo(m0, OV.RotationMatrix).reshape(3, 3)
+                    np.negative(A0, out=A0)  # (-A0) @ x, as before: the same bits, signed zeros included
                     np.matmul(A0, goo(cs, OV.ForceLocal), out=lin)
                     np.matmul(A0, goo(cs, OV.TorqueLocal), out=ang)
                 else:
-                    lin[:] = goo(cs, OV.Force)
-            np.negative(self._f, out=self._f)
+                    np.negative(goo(cs, OV.Force), out=lin)
         self._f_version = self._version
         return self._f
 
