@@ -1,5 +1,5 @@
-"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim linearize``, ``cosim export-ssp``
-(also ``python -m cosim``)."""
+"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim linearize``, ``cosim export-ssp``,
+``cosim bench`` (also ``python -m cosim``)."""
 from __future__ import annotations
 
 import argparse
@@ -50,6 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set controller.kP=0.3 (repeatable; VALUE is TOML)")
     _add_linearize_parser(sub)
+    from .bench import add_bench_parser
+
+    add_bench_parser(sub)
     return p
 
 
@@ -142,6 +145,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "linearize":
         return _linearize(args)
+    if args.command == "bench":
+        from .bench import bench_command
+
+        return bench_command(args)
     from .scenario import ScenarioError
 
     if args.command == "scenarios":

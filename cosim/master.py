@@ -34,10 +34,14 @@ from .connections import MASTER_TO_FMU, ConnectionTable
 from .fmu_io import ControllerFMU, FMUError
 from .profiles import SignalProfile
 from .protocols import CoSimFMU, Plant
-from .results import Channel, Recorder, Result, element_labels
+from .results import Channel, Recorder, Result, element_labels, write_json_atomic
 from .scenario import DISTURBANCE_SIGNALS, Scenario, ScenarioError, load_scenario
 
-__all__ = ["CoSimulation", "run_scenario", "default_fmu_path", "initialize_controller", "SIM_SHORTCUTS"]
+__all__ = ["CoSimulation", "run_scenario", "default_fmu_path", "initialize_controller", "SIM_SHORTCUTS", "FLUSH_PERIOD"]
+
+#: Wall-time period (s) of the streamed writes of ``timeseries.csv`` and ``summary.json`` (checked
+#: at record instants, so the files lag by at most this plus one record interval's wall time).
+FLUSH_PERIOD = 0.5
 
 #: Keyword arguments of :func:`run_scenario` that map to ``simulation.<key>``.
 SIM_SHORTCUTS = ("t_end", "macro_step", "fmi_version", "order", "record_interval", "qd_max", "object_drift_max")
@@ -191,8 +195,17 @@ class CoSimulation:
         return chans
 
     # ------------------------------------------------------------------ run
-    def run(self) -> Result:
-        """Run the scenario; never raises on divergence (see ``Result.summary['status']``)."""
+    def run(self, out_dir: str | Path | None = None) -> Result:
+        """Run the scenario; never raises on divergence (see ``Result.summary['status']``).
+
+        Parameters
+        ----------
+        out_dir
+            If given, stream the results there while the run goes: ``summary.json`` with
+            ``"status": "running"`` at the start, ``timeseries.csv`` appended in blocks at least
+            every :data:`FLUSH_PERIOD` s of wall time (see ``docs/cosim.md``).  A killed run
+            leaves both readable up to the last flush; :meth:`Result.write` completes them.
+        """
         sc, tb, robot = self.scenario, self.table, self.robot
         H = sc.macro_step
         n_steps = max(1, int(round(sc.t_end / H)))
@@ -212,6 +225,10 @@ class CoSimulation:
 
         # the plant evaluates the disturbance at its own internal steps (exact profile times)
         plant = self._build_plant(None if dist is None else (lambda tt: dist.evaluate(tt).copy()))
+        # the lean per-step measurement (q, qd, f and the object pose) where the plant has one;
+        # the recorded extras are read at record instants only
+        lean = callable(getattr(plant, "measure_control", None)) and callable(getattr(plant, "measure_extras", None))
+        measure = plant.measure_control if lean else plant.measure
         fmu = self.fmu_factory(self.fmu_file, sc.fmi_version)
         u = np.zeros(tb.n_in)
         y = np.zeros(tb.n_out)
@@ -223,24 +240,32 @@ class CoSimulation:
         sl_pl = [(ch[n].sl, n) for n in ("object_velocity", "object_omega", "contact_deflection", "contact_velocity")]
         sl_pos, sl_eul = ch["object_position"].sl, ch["object_euler"].sl
         sl_w = ch["object_wrench"].sl if dist is not None else None
-        s_tau = tb.output_slice["tau"]
-        s_qd = tb.input_slice["qd"]
+        y_tau = y[tb.output_slice["tau"]]  # views, taken once
+        u_qd = u[tb.input_slice["qd"]]
         ref_slices = [(refs[c.target], tb.input_slice[c.target]) for c in MASTER_TO_FMU]
         ref_varying = [(sig, s) for sig, s in ref_slices if not sig.constant]
+        d_buf, r_buf = np.zeros(3), np.zeros((3, 3))  # scratch of the per-step checks
 
         t0 = float(plant.time)
-        state = {"t": t0, "k": 0, "failure": None}
+        state = {"t": t0, "failure": None}
         max_drift = max_rot = 0.0
         max_qd = 0.0
         wall0 = _time.perf_counter()
+        out = None
+        if out_dir is not None:
+            out = Path(out_dir)
+            out.mkdir(parents=True, exist_ok=True)
+            write_json_atomic(out / "summary.json", self._summary_head(rec, state, 0.0, "running"))
+            rec.open_stream(out / "timeseries.csv")
+        last_flush = wall0
         bar = None
         m = replay = None
         try:
-            m = plant.measure()
+            m = measure()
             p0 = np.array(m["object_position"], dtype=float)
             R0 = np.array(m["object_R"], dtype=float)
             initialize_controller(fmu, sc, tb, refs, m, u, y, t0)
-            tau_applied[:] = y[s_tau]  # Jacobi: the output available at t0
+            tau_applied[:] = y_tau  # Jacobi: the output available at t0
             replay = self._replay_writer(u, y, t0, H) if self.fmu_io is not None else None
             if self.progress:
                 from tqdm import tqdm
@@ -248,29 +273,33 @@ class CoSimulation:
                            desc=f"{sc.name} (H={H * 1e3:g} ms)", leave=True)
             bar_every = max(1, n_steps // 200)
 
+            # the hot loop: per macro step one plant measurement, the checks, one FMU exchange,
+            # one plant step; recording (and streaming) only at record instants
             for k in range(n_steps + 1):
                 t = t0 + k * H
-                state["t"], state["k"] = t, k
+                state["t"] = t
                 if k > 0:
-                    m = plant.measure()
+                    m = measure()
                     tb.copy_measurements(m, u)
                 for sig, s in ref_varying:
                     u[s] = sig.evaluate(t)
-                # divergence checks on the measurement
-                qdm = float(np.max(np.abs(u[s_qd])))
+                # divergence checks on the measurement (reductions into scratch buffers)
+                qdm = max(float(u_qd.max()), -float(u_qd.min()))
                 if not math.isfinite(float(u.sum())):
                     raise _Failure("non-finite plant measurement (q, qd or f)")
                 if qdm > qd_max:
                     raise _Failure(f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s")
-                max_qd = max(max_qd, qdm)
-                P, R = m["object_position"], m["object_R"]
-                d = P - p0
-                drift = math.sqrt(float(d @ d))
+                if qdm > max_qd:
+                    max_qd = qdm
+                R = m["object_R"]
+                np.subtract(m["object_position"], p0, out=d_buf)
+                drift = math.sqrt(float(d_buf @ d_buf))
                 if drift > max_drift:
                     max_drift = drift
                     if drift > drift_max:
                         raise _Failure(f"object drifted {drift:.3g} m from its start (object_drift_max = {drift_max:g} m)")
-                cr = (float(np.sum(R * R0)) - 1.0) * 0.5
+                np.multiply(R, R0, out=r_buf)
+                cr = (float(r_buf.sum()) - 1.0) * 0.5
                 rot = math.acos(min(1.0, max(-1.0, cr)))
                 if rot > max_rot:
                     max_rot = rot
@@ -286,27 +315,34 @@ class CoSimulation:
                     raise _Failure("non-finite controller output (tau or diagnostics)")
                 if replay is not None:
                     replay.step(t)
-                if dist is not None:
-                    w = dist.evaluate(t)
                 if k % rec_every == 0 or k == n_steps:
-                    self._record(rec.row(t), u, y, m, sl_in, sl_out, sl_pl, sl_pos, sl_eul,
-                                 sl_w, w if dist is not None else None)
+                    self._record(rec.row(t), u, y, m, plant.measure_extras() if lean else m, sl_in, sl_out, sl_pl,
+                                 sl_pos, sl_eul, sl_w, dist.evaluate(t) if dist is not None else None)
+                    if out is not None:
+                        now = _time.perf_counter()
+                        if now - last_flush >= FLUSH_PERIOD:
+                            self._flush(rec, out, state, now - wall0)
+                            last_flush = now
                 if k == n_steps:
                     break
                 # plant over [t, t + H)
                 if jacobi:
                     plant.step(tau_applied, H)
-                    tau_applied[:] = y[s_tau]
+                    tau_applied[:] = y_tau
                 else:
-                    plant.step(y[s_tau], H)
+                    plant.step(y_tau, H)
                 if bar is not None and k % bar_every == 0:
                     bar.update(bar_every)
         except _Failure as exc:
             state["failure"] = f"diverged at t = {state['t']:.4f} s: {exc}"
         except FMUError as exc:
             state["failure"] = f"controller FMU error at t = {state['t']:.4f} s: {exc}"
-        except ScenarioError:
+        except ScenarioError as exc:
             fmu.close()
+            if out is not None:
+                rec.close_stream()
+                state["failure"] = f"scenario error: {exc}"
+                write_json_atomic(out / "summary.json", self._summary_head(rec, state, _time.perf_counter() - wall0, "failed"))
             raise
         except KeyboardInterrupt:
             # Ctrl-C on a long run: stop like a failure, so the results so far are written
@@ -327,11 +363,18 @@ class CoSimulation:
             # keep the last measurement (at the failure time) in the time series
             try:
                 if rec.n == 0 or rec.time[-1] < state["t"]:
-                    self._record(rec.row(state["t"]), u, y, m, sl_in, sl_out, sl_pl, sl_pos, sl_eul, None, None)
+                    self._record(rec.row(state["t"]), u, y, m, plant.measure_extras() if lean else m, sl_in, sl_out,
+                                 sl_pl, sl_pos, sl_eul, None, None)
             except Exception:
                 pass
         fmu.close()
         summary = self._summary(rec, state, wall, max_drift, max_rot, max_qd, p0 if m is not None else None, R0 if m is not None else None)
+        if out is not None:
+            # the stream holds every row; Result.write rewrites both files complete
+            try:
+                rec.close_stream()
+            except OSError:
+                pass
         return Result(summary, rec, sc)
 
     def _replay_writer(self, u: np.ndarray, y: np.ndarray, t0: float, H: float) -> Any:
@@ -344,31 +387,36 @@ class CoSimulation:
                                [(c.target, s) for c, s in tb.inputs], [(c.source, s) for c, s in tb.outputs],
                                u, y, t0, H, sc.t_end, sc.controller, self.fmu_file)
 
+    def _flush(self, rec: Recorder, out: Path, state: dict, wall: float) -> None:
+        """Append the new rows to timeseries.csv and refresh the running summary."""
+        rec.flush()
+        write_json_atomic(out / "summary.json", self._summary_head(rec, state, wall, "running"))
+
     @staticmethod
-    def _record(row, u, y, m, sl_in, sl_out, sl_pl, sl_pos, sl_eul, sl_w, w) -> None:
+    def _record(row, u, y, m, ext, sl_in, sl_out, sl_pl, sl_pos, sl_eul, sl_w, w) -> None:
         for dst, src in sl_in:
             row[dst] = u[src]
         for dst, src in sl_out:
             row[dst] = y[src]
         for dst, name in sl_pl:
-            row[dst] = m[name]
+            row[dst] = ext[name]
         row[sl_pos] = m["object_position"]
         row[sl_eul] = euler_xyz(np.asarray(m["object_R"]))
         if sl_w is not None:
             row[sl_w] = w
 
-    def _summary(self, rec: Recorder, state: dict, wall: float, max_drift: float, max_rot: float,
-                 max_qd: float, p0, R0) -> dict[str, Any]:
+    def _summary_head(self, rec: Recorder, state: dict, wall: float, status: str) -> dict[str, Any]:
+        """The summary fields known at any time of the run (``status`` running, ok or failed)."""
         sc = self.scenario
         t = rec.time
         t_reached = float(t[-1]) if rec.n else float(state["t"])
-        s: dict[str, Any] = {
+        return {
             "scenario": sc.name,
             "description": sc.description,
             "source": sc.source,
             "robot": sc.robot,
             "grasp": sc.grasp,
-            "status": "ok" if state["failure"] is None else "failed",
+            "status": status,
             "failure": state["failure"],
             "t_end": sc.t_end,
             "t_reached": t_reached,
@@ -379,6 +427,13 @@ class CoSimulation:
             "wall_time_s": wall,
             "realtime_factor": (t_reached - (t[0] if rec.n else 0.0)) / wall if wall > 0 else None,
         }
+
+    def _summary(self, rec: Recorder, state: dict, wall: float, max_drift: float, max_rot: float,
+                 max_qd: float, p0, R0) -> dict[str, Any]:
+        sc = self.scenario
+        t = rec.time
+        s = self._summary_head(rec, state, wall, "ok" if state["failure"] is None else "failed")
+        t_reached = s["t_reached"]
         if rec.n == 0:
             return s
         q = rec.get("q")[-1]
@@ -455,7 +510,7 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
     scenario = load_scenario(scenario_or_path, ov)
     sim = CoSimulation(scenario, fmu=fmu, plant_factory=plant_factory, progress=progress, fmu_factory=fmu_factory,
                        fmu_io=fmu_io)
-    result = sim.run()
+    result = sim.run(out_dir)
     if out_dir is not None:
         result.write(out_dir, plots=plots)
     return result

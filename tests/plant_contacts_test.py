@@ -138,3 +138,64 @@ def test_three_finger_rejects_flexible_and_two_hand():
         build_plant("three_finger_hand", "three_finger", object="flexible")
     with pytest.raises(ValueError, match="grasp"):
         build_plant("three_finger_hand", "two_hand")
+
+
+def _random_states(p, n, seed=1):
+    """``n`` random states near the start state (coordinates +-1 cm/rad, rates +-0.1)."""
+    st = p.get_state()
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        sysst = [a.copy() for a in st["system"]]
+        sysst[0] = sysst[0] + rng.normal(0.0, 0.01, sysst[0].shape)
+        sysst[1] = sysst[1] + rng.normal(0.0, 0.1, sysst[1].shape)
+        p.set_state({**st, "system": sysst})
+        yield
+
+
+@pytest.mark.parametrize("robot", ["two_arm_humanoid", "three_finger_hand"])
+def test_lean_measurement_equals_measure_and_the_spring_damper_law(robot):
+    """measure_control/measure_extras (the master's per-step path) against measure() bitwise, and
+    the wrenches against the spring-damper law on Exudyn's marker kinematics on random states,
+    to 1e-12 of the largest wrench: fingertips f = -(k dx + d dv); hands force -(k dx + d dv),
+    torque -(k_r A0 rotxyz(A0^T A1) + d_r (w1 - w0)) (xyz Tait-Bryan angles, the connector's
+    relative angles); dx, dv object side minus robot side."""
+    from exudyn.rigidBodyUtilities import RotationMatrix2RotXYZ
+
+    p = build_plant(robot)
+    mbs, OV, o, r = p.mbs, p._OV, p.options, p.robot.contact_rows
+    g = mbs.GetMarkerOutput
+    for _ in _random_states(p, 8):
+        mc = {k: np.array(v) for k, v in p.measure_control().items()}
+        ex = p.measure_extras()
+        m = p.measure()
+        for k in mc:
+            assert np.array_equal(mc[k], m[k]), k
+        for k in ex:
+            assert np.array_equal(ex[k], m[k]), k
+        f = mc["f"]
+        law = np.zeros_like(f)
+        for i, (cs, m0, m1) in enumerate(p._contacts):
+            a = i * r
+            dx = g(m1, OV.Position) - g(m0, OV.Position)
+            dv = g(m1, OV.Velocity) - g(m0, OV.Velocity)
+            law[a:a + 3] = -(o.contact_stiffness * dx + o.contact_damping * dv)
+            if r == 6:
+                A0, A1 = g(m0, OV.RotationMatrix).reshape(3, 3), g(m1, OV.RotationMatrix).reshape(3, 3)
+                dw = g(m1, OV.AngularVelocity) - g(m0, OV.AngularVelocity)
+                law[a + 3:a + 6] = -(o.contact_rot_stiffness * A0 @ RotationMatrix2RotXYZ(A0.T @ A1)
+                                     + o.contact_rot_damping * dw)
+            assert np.abs(dx).max() > 1e-4  # the random states do deflect the contacts
+        np.testing.assert_allclose(f, law, rtol=0, atol=1e-12 * np.abs(law).max())
+
+
+def test_deflection_check_still_fires():
+    """The per-step deflection check (now from the connector displacement) stops a torn grasp."""
+    from plant_exudyn.errors import PlantError
+
+    p = build_plant("three_finger_hand")
+    st = p.get_state()
+    sysst = [a.copy() for a in st["system"]]
+    sysst[0][-6:-3] += 0.6  # move the object 0.6 m away from the fingertips
+    p.set_state({**st, "system": sysst})
+    with pytest.raises(PlantError, match="contact deflection"):
+        p.step(np.zeros(p.nq), 1e-4)
