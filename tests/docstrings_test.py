@@ -57,7 +57,7 @@ METHOD_GAPS: frozenset[str] = frozenset({
     "cosim.connections.ConnectionTable.input_names", "cosim.connections.ConnectionTable.output_names",
     "cosim.fmu_io.ControllerFMU.enter_initialization", "cosim.fmu_io.ControllerFMU.exit_initialization",
     "cosim.fmu_io.ControllerFMU.size", "cosim.fmu_io.ControllerFMU.get_values",
-    "cosim.results.Channel.size", "cosim.results.Recorder.time", "cosim.results.Recorder.header",
+    "cosim.results.Channel.size", "cosim.results.Recorder.time",
     "cosim.results.Result.ok", "cosim.results.Result.time", "cosim.results.Result.arrays",
     "cosim.scenario.Scenario.t_end", "cosim.scenario.Scenario.macro_step", "cosim.scenario.Scenario.fmi_version",
     })
