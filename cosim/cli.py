@@ -1,4 +1,4 @@
-"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep`` (also ``python -m cosim``)."""
+"""Command line: ``cosim run``, ``cosim scenarios``, ``cosim sweep``, ``cosim converge`` (also ``python -m cosim``)."""
 from __future__ import annotations
 
 import argparse
@@ -32,13 +32,22 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     sub.add_parser("scenarios", help="list the built-in scenarios")
-    s = sub.add_parser("sweep", help="run a scenario over parameter values in parallel (Dask)")
+    s = sub.add_parser("sweep", help="run a study (a STUDY.toml, or a scenario with --param) in parallel (Dask)",
+                       description="Run a study: STUDY.toml (see docs/studies.md), or SCENARIO with --param grids.")
     common(s)
-    s.add_argument("--param", action="append", required=True, metavar="KEY=V1,V2,...",
-                   help="swept key and values (repeatable: the grid is the Cartesian product)")
-    s.add_argument("--workers", type=int, default=2, help="Dask workers (default 2)")
-    s.add_argument("--scheduler", choices=("distributed", "processes", "threads", "sync"), default="distributed",
-                   help="Dask scheduler (default: a LocalCluster)")
+    s.add_argument("--param", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="swept key and values (repeatable: the grid is the Cartesian product); "
+                        "with --param the positional argument is a scenario, without it a study file")
+    s.add_argument("--workers", type=int, default=2, help="local Dask workers (default 2; 1 runs in this process)")
+    s.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="address of an existing dask.distributed scheduler, or one of "
+                        "distributed (LocalCluster, the default), processes, threads, sync")
+    s.add_argument("--resume", action="store_true", help="skip the points already in OUT/results.csv")
+    s.add_argument("--no-plots", action="store_true", help="do not draw the stability map / histograms")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    from .converge import add_converge_parser
+
+    add_converge_parser(sub)
     from .linear_scenario import add_linearize_parser
 
     add_linearize_parser(sub)
@@ -69,9 +78,46 @@ def _parse_param(text: str) -> tuple[str, list]:
     return key.strip(), values
 
 
+def _sweep(args: argparse.Namespace, ov: dict) -> int:
+    """``cosim sweep``: a study file, or a scenario with ``--param`` grids."""
+    from .study import load_study, study_from_grid
+    from .sweep import LOCAL_SCHEDULERS, is_address, run_study, run_sweep
+
+    if args.scheduler is not None and not is_address(args.scheduler) and args.scheduler not in LOCAL_SCHEDULERS:
+        raise SystemExit(f"cosim sweep: --scheduler {args.scheduler!r}: give tcp://HOST:PORT or one of "
+                         f"{', '.join(LOCAL_SCHEDULERS)}")
+    sched = args.scheduler or ("distributed" if args.workers > 1 else "sync")
+    if args.param:
+        grid = dict(_parse_param(p) for p in args.param)
+        table = run_sweep(args.scenario, grid, args.out, fmu=args.fmu, overrides=ov, workers=args.workers,
+                          scheduler=sched, resume=args.resume, progress=not args.quiet)
+        study = study_from_grid(args.scenario, grid, ov, validate=False)
+    else:
+        study = load_study(args.scenario, overrides=ov)
+        table = run_study(study, args.out, fmu=args.fmu, workers=args.workers, scheduler=sched, resume=args.resume,
+                          progress=not args.quiet)
+    n_fail = sum(r["status"] != "ok" for r in table)
+    if not args.no_plots:
+        from .study_plots import write_study_plots
+
+        try:
+            for p in write_study_plots(study, args.out, fmu=args.fmu):
+                print(f"cosim sweep: wrote {p}")
+        except Exception as exc:  # a plotting problem must not hide the results
+            print(f"cosim sweep: plots failed ({type(exc).__name__}: {exc}); the results are in "
+                  f"{args.out / 'results.csv'}", file=sys.stderr)
+    print(f"cosim sweep: {len(table)} points, {len(table) - n_fail} ok, {n_fail} failed; "
+          f"results in {args.out / 'results.csv'}")
+    return 0 if n_fail == 0 else 2
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``cosim`` console script; returns the exit code."""
     args = build_parser().parse_args(argv)
+    if args.command == "converge":
+        from .converge import converge_command
+
+        return converge_command(args)
     if args.command == "linearize":
         from .linear_scenario import linearize_command
 
@@ -102,13 +148,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"cosim: {s['failure']}; results up to then are in {args.out}", file=sys.stderr)
                 return 2
             return 0
-        from .sweep import run_sweep
-
-        grid = dict(_parse_param(p) for p in args.param)
-        table = run_sweep(args.scenario, grid, args.out, fmu=args.fmu, overrides=ov, workers=args.workers,
-                          scheduler=args.scheduler)
-        print(json.dumps(table, indent=1))
-        return 0 if all(r["status"] == "ok" for r in table) else 2
+        return _sweep(args, ov)
     except ScenarioError as exc:
         print(f"cosim: scenario error: {exc}", file=sys.stderr)
         return 1

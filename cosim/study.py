@@ -92,11 +92,15 @@ class Study:
     samples: int = 0
     seed: int = 0
     description: str = ""
+    cases: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def keys(self) -> list[str]:
-        """Swept keys: grid keys, then random keys."""
-        return list(self.grid) + list(self.random)
+        """Swept keys: case keys, grid keys, then random keys."""
+        out: list[str] = []
+        for c in self.cases:
+            out += [k for k in c if k not in out]
+        return out + [k for k in self.grid if k not in out] + list(self.random)
 
     def points(self) -> list[StudyPoint]:
         """All points (see :func:`study_points`)."""
@@ -173,8 +177,10 @@ def _check(study: Study, validate: bool) -> Study:
         raise StudyError(f"{where}: key '{sorted(dup)[0]}' is both in [grid] and in [random]")
     if study.random and study.samples < 1:
         raise StudyError(f"{where}: 'samples' must be an integer >= 1 when [random] is given")
-    if not study.grid and not study.random:
+    if not study.grid and not study.random and not study.cases:
         raise StudyError(f"{where}: a study needs a [grid] or a [random] table")
+    if study.cases and study.grid:
+        raise StudyError(f"{where}: a study has either explicit cases or a [grid], not both")
     if validate:
         for pt in study_points(study):
             try:
@@ -190,7 +196,7 @@ def _fmt(params: Mapping[str, Any]) -> str:
     return ", ".join(f"{k} = {v!r}" for k, v in params.items())
 
 
-def load_study(path: str | Path, validate: bool = True) -> Study:
+def load_study(path: str | Path, validate: bool = True, overrides: Mapping[str, Any] | None = None) -> Study:
     """Read and validate a study file.
 
     Parameters
@@ -199,6 +205,9 @@ def load_study(path: str | Path, validate: bool = True) -> Study:
         The ``.toml`` study file.
     validate
         Also check every point against the scenario schema (default).
+    overrides
+        Dotted keys applied on top of the file's ``[overrides]`` (the command line's ``--set``,
+        ``--t-end`` ...).
 
     Raises
     ------
@@ -237,7 +246,7 @@ def load_study(path: str | Path, validate: bool = True) -> Study:
     if not isinstance(desc, str):
         raise StudyError(f"{where}: 'description' must be a string")
     rnd = {k: _check_dist(k, v, where) for k, v in raw.get("random", {}).items()}
-    study = Study(where, scenario, dict(raw.get("overrides", {})), {k: list(v) if isinstance(v, list) else v
+    study = Study(where, scenario, {**raw.get("overrides", {}), **dict(overrides or {})}, {k: list(v) if isinstance(v, list) else v
                                                                     for k, v in raw.get("grid", {}).items()},
                   rnd, int(samples), int(seed), desc)
     return _check(study, validate)
@@ -269,7 +278,7 @@ def _draw(rng: np.random.Generator, spec: Mapping[str, Any], n: int) -> np.ndarr
 
 
 def study_points(study: Study) -> list[StudyPoint]:
-    """The points of a study: the grid's Cartesian product times the random samples.
+    """The points of a study: the grid's Cartesian product (or the explicit cases) times the random samples.
 
     Random values come from ``numpy.random.default_rng(seed)``, drawn key after key (file
     order), ``samples`` values each, so they depend on nothing but the file.
@@ -278,6 +287,8 @@ def study_points(study: Study) -> list[StudyPoint]:
 
     gkeys = list(study.grid)
     grid_pts = [dict(zip(gkeys, vals)) for vals in itertools.product(*(study.grid[k] for k in gkeys))] or [{}]
+    if study.cases:  # explicit points (keys varied together, e.g. a macro step and the plant step)
+        grid_pts = [dict(c) for c in study.cases]
     if study.random:
         rng = np.random.default_rng(study.seed)
         draws = {k: _draw(rng, spec, study.samples) for k, spec in study.random.items()}
