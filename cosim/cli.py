@@ -123,6 +123,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return linearize_command(args)
     from .scenario import ScenarioError
+    from .study import StudyError
 
     if args.command == "scenarios":
         from .scenario import builtin_scenarios
@@ -149,6 +150,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return 2
             return 0
         return _sweep(args, ov)
+    except StudyError as exc:
+        print(f"cosim {args.command}: {exc}", file=sys.stderr)
+        return 1
     except ScenarioError as exc:
         print(f"cosim: scenario error: {exc}", file=sys.stderr)
         return 1
