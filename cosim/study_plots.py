@@ -73,7 +73,7 @@ def _axes_keys(study: Study) -> tuple[str, str] | None:
 
 def _log(vals: Sequence[float]) -> bool:
     v = np.asarray([x for x in vals if isinstance(x, (int, float))], dtype=float)
-    return v.size > 1 and np.all(v > 0) and v.max() / v.min() > 9.0
+    return v.size > 1 and np.all(v > 0) and v.max() / v.min() >= 3.5
 
 
 def _num(v: Any) -> bool:
@@ -152,7 +152,7 @@ def stability_map(study: Study, rows: Sequence[Mapping[str, Any]], path: str | P
 
     xm, xl = axis(xk)
     ym, yl = axis(yk)
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+    fig, ax = plt.subplots(figsize=(7.5, 6.0))
     st = [p for p in pts if p["stable"]]
     dv = [p for p in pts if not p["stable"]]
     if st:
@@ -199,7 +199,7 @@ def stability_map(study: Study, rows: Sequence[Mapping[str, Any]], path: str | P
         title += f" ({info['matched']}/{info['compared']} points as linearized)"
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
