@@ -241,6 +241,9 @@ def random_summary_plot(study: Study, rows: Sequence[Mapping[str, Any]], path: s
                 a.scatter([r[k] for r in bad], [0.0] * len(bad), s=20, marker="x", color="tab:red", label="failed")
             a.set_xlabel(k, fontsize=8)
             a.set_ylabel(lab, fontsize=8)
+    for a in axes.flat:
+        a.ticklabel_format(useOffset=False, style="plain", axis="both")
+        a.tick_params(labelsize=7)
     fig.suptitle(f"{Path(study.scenario).stem}: {len(rows)} points ({len(bad)} failed), seed {study.seed}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
