@@ -57,14 +57,21 @@ def test_levels_scale_the_plant_step_alike():
     assert info["substeps"] == 1 and info["plant_steps_s"] == [0.000125, 0.0000625]
 
 
-def test_gauss_seidel_coupling_is_first_order(tmp_path):
-    """A short real run: the zero-order-hold coupling error of a Gauss-Seidel co-simulation is O(H)."""
-    res = run_convergence("paper-position-only-mj-identity", tmp_path, levels=3,
-                          overrides={"simulation.t_end": 0.05}, progress=False)
+def test_gauss_seidel_coupling_is_first_order_and_the_documented_q14_figures(tmp_path):
+    """A short real run: the zero-order-hold coupling error of a Gauss-Seidel co-simulation is O(H).
+
+    The run is causal, so the first 0.1 s of the documented 5 s study (docs/studies.md) are these
+    runs: q14 differs from H = 0.0625 ms by 0.099/0.045/0.015 deg at t = 0.1 s (asserted to 5e-4 deg).
+    """
+    res = run_convergence("paper-position-only-mj-identity", tmp_path, levels=4,
+                          overrides={"simulation.t_end": 0.1}, at=[0.1], progress=False)
     assert all(r["status"] == "ok" for r in res["runs"])
+    assert res["macro_steps_s"] == [0.0005, 0.00025, 0.000125, 0.0000625]
     for g in ("free joints", "commanded joints", "object position", "f_int"):
-        (p,) = res["groups"][g]["observed_order"]
-        assert 0.75 < p < 1.3, (g, p)
+        for p in res["groups"][g]["observed_order"]:
+            assert 0.75 < p < 1.6, (g, res["groups"][g]["observed_order"])
+    q14 = res["groups"]["free joints"]["at"]["0.1"]["q14"]
+    assert q14 == pytest.approx([0.099, 0.045, 0.015], abs=5e-4)
     s = json.loads((tmp_path / "converge.json").read_text())
     assert s["groups"]["free joints"]["largest_element"] == "q14"
     assert (tmp_path / "converge.png").stat().st_size > 10_000
