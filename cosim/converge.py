@@ -175,11 +175,16 @@ def plot_convergence(path: str | Path, analysis: Mapping[str, Any], Hs: Sequence
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     gs = analysis["groups"]
-    fig, axes = plt.subplots(1, len(gs), figsize=(3.1 * len(gs), 3.3), squeeze=False)
+    nc = min(3, len(gs))
+    nr = -(-len(gs) // nc)
+    fig, axes = plt.subplots(nr, nc, figsize=(3.6 * nc, 3.0 * nr), squeeze=False)
+    for a in axes.flat[len(gs):]:
+        a.set_visible(False)
     H = np.asarray(Hs[:-1]) * 1e3
-    for a, (g, r) in zip(axes[0], gs.items()):
+    for a, (g, r) in zip(axes.flat, gs.items()):
         d = np.asarray(r["diff_vs_finest"])
         a.loglog(H, np.where(d > 0, d, np.nan), "o-", label="vs finest")
         s = np.asarray(r["diff_successive"])
@@ -187,10 +192,12 @@ def plot_convergence(path: str | Path, analysis: Mapping[str, Any], Hs: Sequence
         if d[0] > 0:
             a.loglog(H, d[0] * H / H[0], "k:", lw=1, label="slope 1")
         a.set_title(g, fontsize=9)
+        a.set_xticks(H, [f"{h:g}" for h in H])
+        a.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         a.set_xlabel("H [ms]")
         a.set_ylabel(f"max difference [{r['unit']}]", fontsize=8)
         a.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=7)
+    axes.flat[0].legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
