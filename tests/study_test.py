@@ -246,4 +246,4 @@ seed = 1
 def test_shipped_examples_are_valid():
     for name in ("macro_step_vs_stiffness.toml", "monte_carlo_object_mass.toml"):
         st = load_study(ROOT / "examples" / "studies" / name)
-        assert len(st.points()) >= 10
+        assert len(st.points()) == {"macro_step_vs_stiffness.toml": 15, "monte_carlo_object_mass.toml": 16}[name]
