@@ -32,7 +32,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .study import Study
+from .study import Study, validate_study
 
 __all__ = ["SIGNAL_GROUPS", "convergence_study", "analyze_convergence", "run_convergence", "plot_convergence",
            "add_converge_parser", "converge_command"]
@@ -80,9 +80,7 @@ def convergence_study(scenario: str | Path, levels: int = 4, overrides: Mapping[
     ov = {**dict(overrides or {}), "simulation.record_interval": ri}
     name = str(scenario) if str(scenario) in _builtin() else str(scenario_path(scenario))
     study = Study(f"<cosim converge {scenario}>", name, ov, cases=cases)
-    from .study import _check
-
-    _check(study, validate=True)
+    validate_study(study)
     info = {"scenario": sc.name, "macro_steps_s": Hs, "plant_steps_s": [h / n for h in Hs], "substeps": n,
             "record_interval_s": ri, "t_end_s": sc.t_end,
             "commanded_joints": [i for i, v in enumerate(sc.controller.get("Kj", [])) if v != 0]}

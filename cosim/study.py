@@ -42,7 +42,7 @@ import numpy as np
 from .scenario import ScenarioError, builtin_scenarios, load_scenario
 
 __all__ = ["StudyError", "Study", "StudyPoint", "DISTRIBUTIONS", "load_study", "study_from_grid", "point_id",
-           "study_points"]
+           "study_points", "validate_study"]
 
 #: Distribution name -> (required keys, optional keys).
 DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
@@ -165,7 +165,14 @@ def _resolve_scenario(name: Any, base: Path | None, where: str) -> str:
     return str(p)
 
 
-def _check(study: Study, validate: bool) -> Study:
+def validate_study(study: Study, validate: bool = True) -> Study:
+    """Check a study's tables (and, with ``validate``, every point against the scenario); returns it.
+
+    Raises
+    ------
+    StudyError
+        Naming the key and the study's source.
+    """
     where = study.source
     for key, vals in study.grid.items():
         if not isinstance(vals, list) or not vals:
@@ -249,7 +256,7 @@ def load_study(path: str | Path, validate: bool = True, overrides: Mapping[str, 
     study = Study(where, scenario, {**raw.get("overrides", {}), **dict(overrides or {})}, {k: list(v) if isinstance(v, list) else v
                                                                     for k, v in raw.get("grid", {}).items()},
                   rnd, int(samples), int(seed), desc)
-    return _check(study, validate)
+    return validate_study(study, validate)
 
 
 def study_from_grid(scenario: str | Path, grid: Mapping[str, Sequence[Any]], overrides: Mapping[str, Any] | None = None,
@@ -262,7 +269,7 @@ def study_from_grid(scenario: str | Path, grid: Mapping[str, Sequence[Any]], ove
         For an empty or repeated value list, or a point the scenario rejects.
     """
     study = Study(source, str(scenario), dict(overrides or {}), {k: list(v) for k, v in grid.items()})
-    return _check(study, validate)
+    return validate_study(study, validate)
 
 
 def _draw(rng: np.random.Generator, spec: Mapping[str, Any], n: int) -> np.ndarray:

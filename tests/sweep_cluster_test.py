@@ -34,9 +34,9 @@ def free_port() -> int:
 def start(args, cwd: Path, log: Path) -> subprocess.Popen:
     env = dict(os.environ, TMPDIR=str(cwd / "tmp"), PYTHONPATH=os.environ.get("PYTHONPATH", str(ROOT)))
     (cwd / "tmp").mkdir(parents=True, exist_ok=True)
-    fh = open(log, "wb")
-    return subprocess.Popen([str(DASK), *args], cwd=cwd, env=env, stdout=fh, stderr=subprocess.STDOUT,
-                            start_new_session=True)
+    with open(log, "wb") as fh:  # the child keeps its own descriptor
+        return subprocess.Popen([str(DASK), *args], cwd=cwd, env=env, stdout=fh, stderr=subprocess.STDOUT,
+                                start_new_session=True)
 
 
 def stop(p: subprocess.Popen) -> None:
