@@ -247,3 +247,44 @@ def test_shipped_examples_are_valid():
     for name in ("macro_step_vs_stiffness.toml", "monte_carlo_object_mass.toml"):
         st = load_study(ROOT / "examples" / "studies" / name)
         assert len(st.points()) == {"macro_step_vs_stiffness.toml": 15, "monte_carlo_object_mass.toml": 16}[name]
+
+
+def test_sigkill_mid_study_keeps_the_finished_rows_and_resume_completes(tmp_path):
+    import os
+    import signal
+    import time
+
+    p = write(tmp_path, """scenario = "object-push"
+[overrides]
+"simulation.t_end" = 0.15
+[grid]
+"controller.kP" = [0.1, 0.2, 0.3, 0.4]
+""")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", "sweep", str(p), "--out", str(out), "--workers", "1",
+                             "--quiet", "--no-plots"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and proc.poll() is None:
+            f = out / "results.csv"
+            if f.exists() and len(f.read_text().splitlines()) >= 2:  # header + a finished point
+                break
+            time.sleep(0.05)
+        killed = proc.poll() is None
+        if killed:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    kept = load_results(out / "results.csv")
+    assert len(kept) >= 1 and all(r["status"] == "ok" for r in kept)
+    if killed:
+        assert len(kept) < 4  # the kill landed mid-study
+    r = cosim("sweep", str(p), "--out", str(out), "--workers", "1", "--quiet", "--no-plots", "--resume")
+    assert r.returncode == 0, r.stderr
+    final = load_results(out / "results.csv")
+    assert [row["controller.kP"] for row in final] == [0.1, 0.2, 0.3, 0.4]
+    assert {k: v for k, v in final[0].items() if k not in TIMING_FIELDS} == \
+        {k: v for k, v in kept[0].items() if k not in TIMING_FIELDS}
