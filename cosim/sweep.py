@@ -282,7 +282,8 @@ def _iter_dask(client: Any, tasks: list[dict], files: dict) -> Iterator[tuple[di
 def run_study(study: Study, out_dir: str | Path, *, fmu: str | Path | None = None, workers: int = 1,
               scheduler: str | None = None, resume: bool = False, progress: bool = True,
               timeseries: bool = False, run_dir: Callable[[StudyPoint], str] | None = None,
-              on_row: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+              on_row: Callable[[dict[str, Any]], None] | None = None,
+              connect_timeout: float = 30.0) -> list[dict[str, Any]]:
     """Run every point of ``study``, appending each finished point to ``OUT/results.csv``.
 
     Parameters
@@ -310,6 +311,8 @@ def run_study(study: Study, out_dir: str | Path, *, fmu: str | Path | None = Non
         Name of a point's directory under ``out_dir`` (default ``runs/<point id>``).
     on_row
         Called with every new row (after it is written).
+    connect_timeout
+        Seconds to wait for the scheduler at a ``tcp://`` address.
 
     Returns
     -------
@@ -319,7 +322,8 @@ def run_study(study: Study, out_dir: str | Path, *, fmu: str | Path | None = Non
     Raises
     ------
     StudyError
-        ``results.csv`` exists without ``resume``, or holds another study's columns.
+        ``results.csv`` exists without ``resume``, or holds another study's columns, or the
+        scheduler at the address cannot be reached.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -352,7 +356,10 @@ def run_study(study: Study, out_dir: str | Path, *, fmu: str | Path | None = Non
                 from dask.distributed import Client, LocalCluster
 
                 if is_address(sched):
-                    client = Client(sched, timeout=30)
+                    try:
+                        client = Client(sched, timeout=connect_timeout)
+                    except (OSError, TimeoutError) as exc:
+                        raise StudyError(f"cannot connect to the Dask scheduler at {sched}: {exc}") from None
                 else:
                     cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
                                            dashboard_address=None)

@@ -151,3 +151,13 @@ def test_cli_against_the_cluster_with_resume(tmp_path, cluster):
     assert strip == [{k: v for k, v in row.items() if k not in TIMING_FIELDS} for row in first]
     runs = json.loads((out / "sweep.json").read_text())["runs"]
     assert [row["controller.kP"] for row in runs] == [0.2, 0.3] and all(row["status"] == "ok" for row in runs)
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+    from cosim.study import StudyError, study_from_grid
+
+    port = free_port()  # nothing listens there
+    st = study_from_grid("object-push", {"controller.kP": [0.2]}, {"simulation.t_end": 0.01})
+    with pytest.raises(StudyError, match=f"cannot connect to the Dask scheduler at tcp://127.0.0.1:{port}"):
+        run_study(st, tmp_path, scheduler=f"tcp://127.0.0.1:{port}", progress=False, connect_timeout=2)
+    assert (tmp_path / "results.csv").read_text().count("\n") == 1  # the header: a later --resume starts clean
