@@ -14,7 +14,9 @@ orientation, contact forces, f_int) it reports
 * ``diff_successive``: the largest difference between successive levels, ``d_k = max|x_k - x_{k+1}|``;
 * ``observed_order``: ``p_k = log2(d_k / d_{k+1})`` (1 for a first-order coupling error);
 * ``richardson_error_at_H``: the estimate ``d_0 / (1 - 2^-p)`` of the error at ``H`` itself
-  (``p`` the observed order of the coarsest pair, 1 if that is not positive);
+  (``p`` the observed order of the coarsest pair; when that is below 0.5 the levels are not in
+  the asymptotic range, ``p = 1``, the order of the zero-order-hold coupling, is assumed and
+  ``richardson_order_assumed`` is true);
 * ``at``: for the requested instants, each element's difference from the finest level.
 
 It writes ``converge.json`` and ``converge.png`` (difference from the finest level against H,
@@ -153,11 +155,13 @@ def analyze_convergence(series: Sequence[tuple[np.ndarray, list[str]]], Hs: Sequ
         dvf = [float(np.nanmax(np.abs(X[k] - fin))) for k in range(L - 1)]
         dsu = [float(np.nanmax(np.abs(X[k] - X[k + 1]))) for k in range(L - 1)]
         order = [math.log2(dsu[k] / dsu[k + 1]) if dsu[k] > 0 and dsu[k + 1] > 0 else None for k in range(L - 2)]
-        p = order[0] if order and order[0] is not None and order[0] > 0 else 1.0
+        measured = bool(order) and order[0] is not None and order[0] >= 0.5
+        p = order[0] if measured else 1.0  # outside the asymptotic range: assume the coupling's first order
         rich = dsu[0] / (1.0 - 2.0 ** -p)
         worst = int(np.argmax(np.nanmax(np.abs(X[0] - fin), axis=0)))
         res = {"unit": unit, "elements": [cols[i] for i in idx], "diff_vs_finest": dvf, "diff_successive": dsu,
-               "observed_order": order, "richardson_order_used": p, "richardson_error_at_H": rich,
+               "observed_order": order, "richardson_order_used": p, "richardson_order_assumed": not measured,
+               "richardson_error_at_H": rich,
                "largest_element": cols[idx[worst]], "at": {}}
         for ta in at:
             j = int(np.argmin(np.abs(common * Hs[0] - ta)))
@@ -296,8 +300,9 @@ def converge_command(args: argparse.Namespace) -> int:
     for g, r in res["groups"].items():
         d = "/".join(f"{x:.3g}" for x in r["diff_vs_finest"])
         o = "/".join("-" if x is None else f"{x:.2f}" for x in r["observed_order"])
+        assumed = " (order 1 assumed)" if r["richardson_order_assumed"] else ""
         print(f"  {g:19s} max diff vs finest {d} {r['unit']}; order {o}; Richardson error at H "
-              f"{r['richardson_error_at_H']:.3g} {r['unit']} (worst: {r['largest_element']})")
+              f"{r['richardson_error_at_H']:.3g} {r['unit']}{assumed} (worst: {r['largest_element']})")
     failed = [r for r in res["runs"] if r["status"] != "ok"]
     for r in failed:
         print(f"cosim converge: H = {r['simulation.macro_step'] * 1e3:g} ms failed: {r['failure']}", file=sys.stderr)

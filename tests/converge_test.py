@@ -41,6 +41,7 @@ def test_known_order_and_richardson_on_synthetic_series(p):
     # the free joint does not change with H: no difference, no order
     fr = a["groups"]["free joints"]
     assert fr["diff_vs_finest"] == [0.0, 0.0, 0.0] and fr["observed_order"] == [None, None]
+    assert fr["richardson_order_assumed"] and not cmd["richardson_order_assumed"]
     at = cmd["at"]["0.5"]["q1"]
     assert at[0] == pytest.approx(180 / math.pi * C * (Hs[0] ** p - Hs[-1] ** p) * abs(math.sin(1.5)), rel=1e-6)
 
