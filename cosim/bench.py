@@ -166,7 +166,7 @@ def _dostep_c(steps: int) -> float | None:
     from fmu_controller import fmu_path
     from fmu_controller.build import fmi_include_dir
     from fmu_controller.package import platform_folder
-    from fmu_controller.robot import documented_q0, load_robot
+    from robot_model.urdf import documented_q0, load_robot
 
     from .scenario import load_scenario
 
