@@ -205,12 +205,16 @@ def _realtime(name: str, t_end: float, macro_step: float | None = None) -> float
 
 
 def _sweep_rate(workers: int, t_end: float, points: int) -> float:
-    """Runs per hour of a sweep of ``points`` identical object-push runs on ``workers`` workers."""
+    """Runs per hour of a sweep of ``points`` equivalent object-push runs on ``workers`` workers.
+
+    The points differ only in ``simulation.qd_max`` (20, 21, ... rad/s, far above the run's joint
+    velocities, so every point does the same work): a study grid takes distinct values.
+    """
     from .sweep import run_sweep
 
     with tempfile.TemporaryDirectory(prefix="cosim-bench-sweep-") as out:
         t0 = time.perf_counter()
-        table = run_sweep(PUSH, {"simulation.qd_max": [20.0] * points}, out, overrides={"simulation.t_end": t_end},
+        table = run_sweep(PUSH, {"simulation.qd_max": [20.0 + i for i in range(points)]}, out, overrides={"simulation.t_end": t_end},
                           workers=workers, scheduler="processes")
         wall = time.perf_counter() - t0
     bad = [r for r in table if r["status"] != "ok"]
