@@ -128,6 +128,11 @@ VARIABLES: tuple[Var, ...] = (
         "largest damping factor of the regularised pseudoinverse", 0.0),
     Var("tau_max", "Real", "parameter", "tunable", ("nq",), 0.0, "N.m", "joint torque limits |tau_i| <= tau_max_i (0: none)", 0.0),
     Var("gravity", "Real", "parameter", "fixed", (3,), lambda robot: list(robot.gravity), "m/s2", "gravity vector, world frame"),
+    # ---- parameters: FMI behaviour (read by the FMI layer, fmu_common.c) -----------
+    Var("lenient_errors", "Boolean", "parameter", "fixed", (), False, "",
+        "false (standard): after a call returns an error status the instance is in the FMI Error state and accepts "
+        "only reset, free, the FMU-state functions, debug logging and (diagnostic) get calls; true: a rejected call "
+        "changes nothing and the instance stays in its state and usable"),
 )
 
 

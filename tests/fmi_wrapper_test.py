@@ -79,7 +79,8 @@ def test_get_set_state_reproduces_continuation(version):
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_serialized_state_restores_in_a_new_instance(version):
-    d = _started(version)
+    # lenient (carried by the state into e): e survives the rejected blobs below
+    d = _started(version, lenient_errors=True)
     _run(d, 0, 12)
     state = d.fmu.getFMUState()
     blob = d.fmu.serializeFMUState(state)
@@ -129,7 +130,7 @@ def test_state_of_another_fmu_is_rejected():
 @pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("name,index,value", [("q", 2, np.nan), ("f", 0, np.inf), ("qd", 5, -np.inf)])
 def test_non_finite_input_is_rejected_and_instance_survives(version, name, index, value):
-    d = _started(version)
+    d = _started(version, lenient_errors=True)
     try:
         _run(d, 0, 3)
         before = d.get("tau")
@@ -158,6 +159,7 @@ def test_non_finite_input_is_rejected_and_instance_survives(version, name, index
 def test_invalid_parameter_fails_exit_initialization_with_message(version, setting, word):
     d = Driver(ROBOT, version)
     try:
+        d.set("lenient_errors", True)
         d.enter_init()
         d.set("q", Q0)
         for k, v in setting.items():
@@ -179,6 +181,7 @@ def test_invalid_parameter_fails_exit_initialization_with_message(version, setti
 def test_calls_in_wrong_state_fail_without_crash(version):
     d = Driver(ROBOT, version)
     try:
+        d.set("lenient_errors", True)
         with pytest.raises(FMICallException):
             d.step(H)  # before initialization
         assert "DoStep" in d.messages[-1][2] and "state" in d.messages[-1][2]
@@ -218,16 +221,112 @@ def test_calls_in_wrong_state_fail_without_crash(version):
         with pytest.raises(FMICallException):
             d.step(H)
         d.get("tau")  # outputs readable after terminate
-        d.fmu.reset()
+        d.fmu.reset()  # back to the start values: strict again
         d.init({"q": Q0})
         _run(d, 0, 1)
+        with pytest.raises(FMICallException):
+            d.fmu.doStep(d.time + 1.0, H)
+        assert "error state" in d.messages[-1][2].lower()
+    finally:
+        d.free()
+
+
+def _error_state_probe(d: Driver, version: int) -> None:
+    """Assert what an instance in the Error state accepts (FMI 2.0.4 sec. 4.2.4, FMI 3.0 sec. 2.2.3)."""
+    assert "error state" in d.messages[-1][2].lower(), d.log_text()
+    tau = d.get("tau")  # get: allowed, for diagnostics
+    assert tau.shape == (NQ,)
+    d.fmu.setDebugLogging(True, ["logEvents"])  # allowed
+    st = d.fmu.getFMUState()  # allowed
+    d.fmu.freeFMUState(st)
+    refused = [lambda: d.set("q", Q0), lambda: d.fmu.doStep(d.time, H), lambda: d.fmu.terminate(),
+               lambda: d.enter_init(), lambda: d.fmu.exitInitializationMode()]
+    for call in refused:
+        n = len(d.messages)
+        with pytest.raises(FMICallException):
+            call()
+        assert "must not be called in state 'error'" in d.messages[n][2].lower(), d.messages[n:]
+        assert len(d.messages) == n + 1  # no second "now in the error state" message
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("fault", ["wrong_time", "nan_input", "output_set", "bad_vr", "unsupported"])
+def test_error_status_enters_error_state_by_default(version, fault):
+    d = _started(version)
+    ref = _started(version)
+    try:
+        _run(d, 0, 3)
+        _run(ref, 0, 3)
+        saved = d.fmu.getFMUState()
+        t_saved = d.time
+        with pytest.raises(FMICallException):
+            if fault == "wrong_time":
+                d.fmu.doStep(d.time + 1.0, H)
+            elif fault == "nan_input":
+                d.set("q", np.full(NQ, np.nan))
+            elif fault == "output_set":
+                d.set("tau", np.zeros(NQ))
+            elif fault == "bad_vr":
+                d.fmu.getReal([10 ** 6]) if version == 2 else d.fmu.getFloat64([10 ** 6])
+            elif version == 2:
+                d.fmu.cancelStep()
+            else:
+                d.fmu.enterEventMode()
+        _error_state_probe(d, version)
+        # restoring a state saved before the error leaves the Error state (same trajectory)
+        d.fmu.setFMUState(saved)
+        d.fmu.freeFMUState(saved)
+        d.time = t_saved
+        np.testing.assert_array_equal(np.array(_run(d, 3, 3)), np.array(_run(ref, 3, 3)))
+        # and so does reset
+        with pytest.raises(FMICallException):
+            d.fmu.doStep(d.time, -H)
+        d.fmu.reset()
+        d.init({"q": Q0})
+        _run(d, 0, 2)
+    finally:
+        d.free()
+        ref.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_failed_exit_initialization_enters_error_state_by_default(version):
+    d = Driver(ROBOT, version)
+    try:
+        d.enter_init()
+        d.set("q", Q0)
+        d.set("task", 7)
+        with pytest.raises(FMICallException):
+            d.exit_init()
+        assert any("task" in m for _, _, m in d.messages)
+        _error_state_probe(d, version)
+        d.fmu.reset()
+        d.init({"q": Q0})
+        _run(d, 0, 2)
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_lenient_errors_is_a_fixed_parameter_reset_restores_strict(version):
+    d = _started(version, lenient_errors=True)
+    try:
+        assert d.get("lenient_errors")[0] == 1
+        with pytest.raises(FMICallException):
+            d.set("lenient_errors", False)  # fixed: only before ExitInitializationMode
+        assert "fixed parameter" in d.messages[-1][2]
+        _run(d, 0, 1)  # lenient: still usable
+        d.fmu.reset()
+        assert not any("error state" in m.lower() for _, _, m in d.messages)
+        d.init({"q": Q0})
+        assert d.get("lenient_errors")[0] == 0
     finally:
         d.free()
 
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_tunable_parameters_in_step_mode(version):
-    d = _started(version)
+    d = _started(version, lenient_errors=True)
     e = _started(version)
     try:
         _run(d, 0, 5)
@@ -263,7 +362,7 @@ def test_wrong_guid_is_refused():
 
 @pytest.mark.parametrize("version", VERSIONS)
 def test_debug_logging_categories(version):
-    d = _started(version, logging_on=False)
+    d = _started(version, logging_on=False, lenient_errors=True)
     try:
         _run(d, 0, 2)
         assert not any(c == "logAll" for _, c, _ in d.messages)
@@ -380,6 +479,7 @@ _ABUSE = textwrap.dedent(r"""
         call("fmi2GetDirectionalDerivative", c, None, 0, None, 0, None, None)
         call("fmi2CancelStep", c)
     getattr(dll, p + "FreeInstance")(None)
+    getattr(dll, p + "Reset")(c)  # leaves the Error state the calls above put it in
     d.init({"q": start_pose(ROBOTS[0], d.size("q"))})
     if version == 2:
         d.fmu.doStep(0.0, 0.0005)

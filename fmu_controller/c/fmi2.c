@@ -37,7 +37,7 @@ static const FmuVersion V2 = {
     0x4F494332u, /* "OIC2" */
     0x53544132u, /* "STA2" */
     "OICFMU2",
-    {"instantiated", "initialization mode", "step mode", "terminated"},
+    {"instantiated", "initialization mode", "step mode", "terminated", "error"},
     {"Real", "Integer", "Boolean"},
     "exited initialization mode",
     "FMUstate",
@@ -75,7 +75,7 @@ static void emit2(const FmuInstance *core, FmuStatus status, const char *categor
 #define BEGIN(fn, mask)                                  \
     FmuInstance *inst = fmu_as_instance(c, &V2);         \
     if (!inst) return fmi2Error;                         \
-    if (!fmu_allowed(inst, fn, mask)) return fmi2Error
+    if (!fmu_allowed(inst, fn, mask)) return st2(fmu_result(inst, fn, FMU_ERROR))
 
 #define BEGIN_ANY()                                      \
     FmuInstance *inst = fmu_as_instance(c, &V2);         \
@@ -88,7 +88,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[]) {
     BEGIN("fmi2SetDebugLogging", ST_ANY);
-    return st2(fmu_set_debug_logging(inst, "fmi2SetDebugLogging", loggingOn, nCategories, categories));
+    return st2(fmu_result(inst, __func__, fmu_set_debug_logging(inst, "fmi2SetDebugLogging", loggingOn, nCategories, categories)));
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID, fmi2String fmuResourceLocation,
@@ -130,27 +130,27 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     BEGIN("fmi2SetupExperiment", ST_INSTANTIATED);
     (void)toleranceDefined;
     (void)tolerance;
-    return st2(fmu_set_start_time(inst, "fmi2SetupExperiment", startTime, stopTimeDefined, stopTime));
+    return st2(fmu_result(inst, __func__, fmu_set_start_time(inst, "fmi2SetupExperiment", startTime, stopTimeDefined, stopTime)));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     BEGIN("fmi2EnterInitializationMode", ST_INSTANTIATED);
-    return st2(fmu_enter_initialization(inst));
+    return st2(fmu_result(inst, __func__, fmu_enter_initialization(inst)));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     BEGIN("fmi2ExitInitializationMode", ST_INIT);
-    return st2(fmu_exit_initialization(inst, "fmi2ExitInitializationMode"));
+    return st2(fmu_result(inst, __func__, fmu_exit_initialization(inst, "fmi2ExitInitializationMode")));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     BEGIN("fmi2Terminate", ST_STEP);
-    return st2(fmu_terminate(inst));
+    return st2(fmu_result(inst, __func__, fmu_terminate(inst)));
 }
 
 fmi2Status fmi2Reset(fmi2Component c) {
     BEGIN("fmi2Reset", ST_ANY);
-    return st2(fmu_reset(inst));
+    return st2(fmu_result(inst, __func__, fmu_reset(inst)));
 }
 
 /* ------------------------------------------------------------ get and set ---- */
@@ -158,17 +158,17 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     BEGIN_ANY();
-    return st2(fmu_get_values(inst, "fmi2GetReal", vr, nvr, VT_REAL, FMU_BUF_F64, value, nvr));
+    return st2(fmu_result(inst, __func__, fmu_get_values(inst, "fmi2GetReal", vr, nvr, VT_REAL, FMU_BUF_F64, value, nvr)));
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]) {
     BEGIN_ANY();
-    return st2(fmu_get_values(inst, "fmi2GetInteger", vr, nvr, VT_INTEGER, FMU_BUF_INT, value, nvr));
+    return st2(fmu_result(inst, __func__, fmu_get_values(inst, "fmi2GetInteger", vr, nvr, VT_INTEGER, FMU_BUF_INT, value, nvr)));
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     BEGIN_ANY();
-    return st2(fmu_get_values(inst, "fmi2GetBoolean", vr, nvr, VT_BOOLEAN, FMU_BUF_INT, value, nvr));
+    return st2(fmu_result(inst, __func__, fmu_get_values(inst, "fmi2GetBoolean", vr, nvr, VT_BOOLEAN, FMU_BUF_INT, value, nvr)));
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
@@ -177,22 +177,22 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     (void)value;
     if (nvr == 0) return fmi2OK;
     FMU_LOG_ERROR(inst, "fmi2GetString: the FMU has no String variables");
-    return fmi2Error;
+    return st2(fmu_result(inst, __func__, FMU_ERROR));
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]) {
     BEGIN_ANY();
-    return st2(fmu_set_values(inst, "fmi2SetReal", vr, nvr, VT_REAL, FMU_BUF_F64, value, nvr));
+    return st2(fmu_result(inst, __func__, fmu_set_values(inst, "fmi2SetReal", vr, nvr, VT_REAL, FMU_BUF_F64, value, nvr)));
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]) {
     BEGIN_ANY();
-    return st2(fmu_set_values(inst, "fmi2SetInteger", vr, nvr, VT_INTEGER, FMU_BUF_INT, value, nvr));
+    return st2(fmu_result(inst, __func__, fmu_set_values(inst, "fmi2SetInteger", vr, nvr, VT_INTEGER, FMU_BUF_INT, value, nvr)));
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
     BEGIN_ANY();
-    return st2(fmu_set_values(inst, "fmi2SetBoolean", vr, nvr, VT_BOOLEAN, FMU_BUF_INT, value, nvr));
+    return st2(fmu_result(inst, __func__, fmu_set_values(inst, "fmi2SetBoolean", vr, nvr, VT_BOOLEAN, FMU_BUF_INT, value, nvr)));
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
@@ -201,39 +201,39 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     (void)value;
     if (nvr == 0) return fmi2OK;
     FMU_LOG_ERROR(inst, "fmi2SetString: the FMU has no String variables");
-    return fmi2Error;
+    return st2(fmu_result(inst, __func__, FMU_ERROR));
 }
 
 /* ------------------------------------------------------------- FMU state ---- */
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     BEGIN("fmi2GetFMUstate", ST_ANY);
-    return st2(fmu_get_state(inst, "fmi2GetFMUstate", FMUstate));
+    return st2(fmu_result(inst, __func__, fmu_get_state(inst, "fmi2GetFMUstate", FMUstate)));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     BEGIN("fmi2SetFMUstate", ST_ANY);
-    return st2(fmu_set_state(inst, "fmi2SetFMUstate", FMUstate));
+    return st2(fmu_result(inst, __func__, fmu_set_state(inst, "fmi2SetFMUstate", FMUstate)));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     BEGIN("fmi2FreeFMUstate", ST_ANY);
-    return st2(fmu_free_state(inst, "fmi2FreeFMUstate", FMUstate));
+    return st2(fmu_result(inst, __func__, fmu_free_state(inst, "fmi2FreeFMUstate", FMUstate)));
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     BEGIN("fmi2SerializedFMUstateSize", ST_ANY);
-    return st2(fmu_serialized_size(inst, "fmi2SerializedFMUstateSize", FMUstate, size));
+    return st2(fmu_result(inst, __func__, fmu_serialized_size(inst, "fmi2SerializedFMUstateSize", FMUstate, size)));
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
     BEGIN("fmi2SerializeFMUstate", ST_ANY);
-    return st2(fmu_serialize(inst, "fmi2SerializeFMUstate", FMUstate, serializedState, size));
+    return st2(fmu_result(inst, __func__, fmu_serialize(inst, "fmi2SerializeFMUstate", FMUstate, serializedState, size)));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size, fmi2FMUstate *FMUstate) {
     BEGIN("fmi2DeSerializeFMUstate", ST_ANY);
-    return st2(fmu_deserialize(inst, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate));
+    return st2(fmu_result(inst, __func__, fmu_deserialize(inst, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate)));
 }
 
 /* ---------------------------------------------------- not supported (flags) ---- */
@@ -244,7 +244,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
     BEGIN_ANY();
     (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
     FMU_LOG_ERROR(inst, "fmi2GetDirectionalDerivative is not provided (providesDirectionalDerivative = false)");
-    return fmi2Error;
+    return st2(fmu_result(inst, __func__, FMU_ERROR));
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[],
@@ -252,7 +252,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     BEGIN_ANY();
     (void)vr; (void)nvr; (void)order; (void)value;
     FMU_LOG_ERROR(inst, "fmi2SetRealInputDerivatives is not supported (canInterpolateInputs = false)");
-    return fmi2Error;
+    return st2(fmu_result(inst, __func__, FMU_ERROR));
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[],
@@ -260,7 +260,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
     BEGIN_ANY();
     (void)vr; (void)nvr; (void)order; (void)value;
     FMU_LOG_ERROR(inst, "fmi2GetRealOutputDerivatives is not supported (maxOutputDerivativeOrder = 0)");
-    return fmi2Error;
+    return st2(fmu_result(inst, __func__, FMU_ERROR));
 }
 
 /* -------------------------------------------------------------- stepping ---- */
@@ -269,13 +269,13 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
     BEGIN("fmi2DoStep", ST_STEP);
     (void)noSetFMUStatePriorToCurrentPoint;
-    return st2(fmu_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize));
+    return st2(fmu_result(inst, __func__, fmu_do_step(inst, "fmi2DoStep", currentCommunicationPoint, communicationStepSize)));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
     BEGIN_ANY();
     FMU_LOG_ERROR(inst, "fmi2CancelStep: fmi2DoStep never returns fmi2Pending in this FMU");
-    return fmi2Error;
+    return st2(fmu_result(inst, __func__, FMU_ERROR));
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) {

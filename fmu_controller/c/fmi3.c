@@ -30,7 +30,7 @@ static const FmuVersion V3 = {
     0x4F494333u, /* "OIC3" */
     0x53544133u, /* "STA3" */
     "OICFMU3",
-    {"Instantiated", "Initialization Mode", "Step Mode", "Terminated"},
+    {"Instantiated", "Initialization Mode", "Step Mode", "Terminated", "Error"},
     {"Float64", "Int32", "Boolean"},
     "entered Step Mode",
     "FMUState",
@@ -65,7 +65,7 @@ static void emit3(const FmuInstance *core, FmuStatus status, const char *categor
 #define BEGIN(fn, mask)                                  \
     FmuInstance *inst = fmu_as_instance(instance, &V3);  \
     if (!inst) return fmi3Error;                         \
-    if (!fmu_allowed(inst, fn, mask)) return fmi3Error
+    if (!fmu_allowed(inst, fn, mask)) return st3(fmu_result(inst, fn, FMU_ERROR))
 
 #define BEGIN_ANY()                                      \
     FmuInstance *inst = fmu_as_instance(instance, &V3);  \
@@ -74,7 +74,7 @@ static void emit3(const FmuInstance *core, FmuStatus status, const char *categor
 #define NOT_SUPPORTED(fn, why)                           \
     do {                                                 \
         FMU_LOG_ERROR(inst, "%s is not supported: %s", fn, why); \
-        return fmi3Error;                                \
+        return st3(fmu_result(inst, __func__, FMU_ERROR)); \
     } while (0)
 
 /* ------------------------------------------------------------------ common ---- */
@@ -83,7 +83,7 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[]) {
     BEGIN("fmi3SetDebugLogging", ST_ANY);
-    return st3(fmu_set_debug_logging(inst, "fmi3SetDebugLogging", loggingOn, nCategories, categories));
+    return st3(fmu_result(inst, __func__, fmu_set_debug_logging(inst, "fmi3SetDebugLogging", loggingOn, nCategories, categories)));
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
@@ -146,13 +146,13 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     (void)toleranceDefined;
     (void)tolerance;
     if (fmu_set_start_time(inst, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime) != FMU_OK)
-        return fmi3Error;
-    return st3(fmu_enter_initialization(inst));
+        return st3(fmu_result(inst, __func__, FMU_ERROR));
+    return st3(fmu_result(inst, __func__, fmu_enter_initialization(inst)));
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
     BEGIN("fmi3ExitInitializationMode", ST_INIT);
-    return st3(fmu_exit_initialization(inst, "fmi3ExitInitializationMode"));
+    return st3(fmu_result(inst, __func__, fmu_exit_initialization(inst, "fmi3ExitInitializationMode")));
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
@@ -162,12 +162,12 @@ fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
 
 fmi3Status fmi3Terminate(fmi3Instance instance) {
     BEGIN("fmi3Terminate", ST_STEP);
-    return st3(fmu_terminate(inst));
+    return st3(fmu_result(inst, __func__, fmu_terminate(inst)));
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance) {
     BEGIN("fmi3Reset", ST_ANY);
-    return st3(fmu_reset(inst));
+    return st3(fmu_result(inst, __func__, fmu_reset(inst)));
 }
 
 /* ------------------------------------------------------------ get and set ---- */
@@ -175,43 +175,43 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Float64 values[], size_t nValues) {
     BEGIN_ANY();
-    return st3(fmu_get_values(inst, "fmi3GetFloat64", VRS(valueReferences), nValueReferences, VT_REAL, FMU_BUF_F64, values,
-                              nValues));
+    return st3(fmu_result(inst, __func__, fmu_get_values(inst, "fmi3GetFloat64", VRS(valueReferences), nValueReferences, VT_REAL, FMU_BUF_F64, values,
+                              nValues)));
 }
 
 fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                         fmi3Int32 values[], size_t nValues) {
     BEGIN_ANY();
-    return st3(fmu_get_values(inst, "fmi3GetInt32", VRS(valueReferences), nValueReferences, VT_INTEGER, FMU_BUF_INT32, values,
-                              nValues));
+    return st3(fmu_result(inst, __func__, fmu_get_values(inst, "fmi3GetInt32", VRS(valueReferences), nValueReferences, VT_INTEGER, FMU_BUF_INT32, values,
+                              nValues)));
 }
 
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Boolean values[], size_t nValues) {
     BEGIN_ANY();
-    return st3(fmu_get_values(inst, "fmi3GetBoolean", VRS(valueReferences), nValueReferences, VT_BOOLEAN, FMU_BUF_BOOL, values,
-                              nValues));
+    return st3(fmu_result(inst, __func__, fmu_get_values(inst, "fmi3GetBoolean", VRS(valueReferences), nValueReferences, VT_BOOLEAN, FMU_BUF_BOOL, values,
+                              nValues)));
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           const fmi3Float64 values[], size_t nValues) {
     BEGIN_ANY();
-    return st3(fmu_set_values(inst, "fmi3SetFloat64", VRS(valueReferences), nValueReferences, VT_REAL, FMU_BUF_F64, values,
-                              nValues));
+    return st3(fmu_result(inst, __func__, fmu_set_values(inst, "fmi3SetFloat64", VRS(valueReferences), nValueReferences, VT_REAL, FMU_BUF_F64, values,
+                              nValues)));
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                         const fmi3Int32 values[], size_t nValues) {
     BEGIN_ANY();
-    return st3(fmu_set_values(inst, "fmi3SetInt32", VRS(valueReferences), nValueReferences, VT_INTEGER, FMU_BUF_INT32, values,
-                              nValues));
+    return st3(fmu_result(inst, __func__, fmu_set_values(inst, "fmi3SetInt32", VRS(valueReferences), nValueReferences, VT_INTEGER, FMU_BUF_INT32, values,
+                              nValues)));
 }
 
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           const fmi3Boolean values[], size_t nValues) {
     BEGIN_ANY();
-    return st3(fmu_set_values(inst, "fmi3SetBoolean", VRS(valueReferences), nValueReferences, VT_BOOLEAN, FMU_BUF_BOOL, values,
-                              nValues));
+    return st3(fmu_result(inst, __func__, fmu_set_values(inst, "fmi3SetBoolean", VRS(valueReferences), nValueReferences, VT_BOOLEAN, FMU_BUF_BOOL, values,
+                              nValues)));
 }
 
 
@@ -223,7 +223,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
         (void)valueReferences; (void)values; (void)nValues;                                                    \
         if (nValueReferences == 0) return fmi3OK;                                                              \
         FMU_LOG_ERROR(inst, "%s: the FMU has no variables of this type", #NAME);                                   \
-        return fmi3Error;                                                                                      \
+        return st3(fmu_result(inst, __func__, FMU_ERROR)); \
     }
 #define NO_VARS_SET(NAME, CTYPE)                                                                              \
     fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences, \
@@ -232,7 +232,7 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueR
         (void)valueReferences; (void)values; (void)nValues;                                                    \
         if (nValueReferences == 0) return fmi3OK;                                                              \
         FMU_LOG_ERROR(inst, "%s: the FMU has no variables of this type", #NAME);                                   \
-        return fmi3Error;                                                                                      \
+        return st3(fmu_result(inst, __func__, FMU_ERROR)); \
     }
 
 NO_VARS_GET(fmi3GetFloat32, fmi3Float32)
@@ -305,32 +305,32 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     BEGIN("fmi3GetFMUState", ST_ANY);
-    return st3(fmu_get_state(inst, "fmi3GetFMUState", FMUState));
+    return st3(fmu_result(inst, __func__, fmu_get_state(inst, "fmi3GetFMUState", FMUState)));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
     BEGIN("fmi3SetFMUState", ST_ANY);
-    return st3(fmu_set_state(inst, "fmi3SetFMUState", FMUState));
+    return st3(fmu_result(inst, __func__, fmu_set_state(inst, "fmi3SetFMUState", FMUState)));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) {
     BEGIN("fmi3FreeFMUState", ST_ANY);
-    return st3(fmu_free_state(inst, "fmi3FreeFMUState", FMUState));
+    return st3(fmu_result(inst, __func__, fmu_free_state(inst, "fmi3FreeFMUState", FMUState)));
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) {
     BEGIN("fmi3SerializedFMUStateSize", ST_ANY);
-    return st3(fmu_serialized_size(inst, "fmi3SerializedFMUStateSize", FMUState, size));
+    return st3(fmu_result(inst, __func__, fmu_serialized_size(inst, "fmi3SerializedFMUStateSize", FMUState, size)));
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
     BEGIN("fmi3SerializeFMUState", ST_ANY);
-    return st3(fmu_serialize(inst, "fmi3SerializeFMUState", FMUState, serializedState, size));
+    return st3(fmu_result(inst, __func__, fmu_serialize(inst, "fmi3SerializeFMUState", FMUState, serializedState, size)));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState *FMUState) {
     BEGIN("fmi3DeserializeFMUState", ST_ANY);
-    return st3(fmu_deserialize(inst, "fmi3DeserializeFMUState", serializedState, size, FMUState));
+    return st3(fmu_result(inst, __func__, fmu_deserialize(inst, "fmi3DeserializeFMUState", serializedState, size, FMUState)));
 }
 
 /* ------------------------------------------------------- not supported ---- */
@@ -485,7 +485,7 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventI
     BEGIN_ANY();
     if (!nEventIndicators) {
         FMU_LOG_ERROR(inst, "fmi3GetNumberOfEventIndicators: NULL argument");
-        return fmi3Error;
+        return st3(fmu_result(inst, __func__, FMU_ERROR));
     }
     *nEventIndicators = 0;
     return fmi3OK;
@@ -495,7 +495,7 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
     BEGIN_ANY();
     if (!nContinuousStates) {
         FMU_LOG_ERROR(inst, "fmi3GetNumberOfContinuousStates: NULL argument");
-        return fmi3Error;
+        return st3(fmu_result(inst, __func__, FMU_ERROR));
     }
     *nContinuousStates = 0;
     return fmi3OK;
@@ -529,7 +529,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime) {
         FMU_LOG_ERROR(inst, "fmi3DoStep: NULL output argument");
-        return fmi3Error;
+        return st3(fmu_result(inst, __func__, FMU_ERROR));
     }
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;
@@ -537,5 +537,5 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     *lastSuccessfulTime = inst->time;
     s = fmu_do_step(inst, "fmi3DoStep", currentCommunicationPoint, communicationStepSize);
     if (s != FMU_ERROR) *lastSuccessfulTime = inst->time;
-    return st3(s);
+    return st3(fmu_result(inst, __func__, s));
 }

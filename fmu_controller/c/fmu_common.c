@@ -3,8 +3,11 @@
  * Policies (the same for both versions, see fmi2.c / fmi3.c):
  * - A call made in the wrong state, with an unknown value reference, a value of the wrong
  *   type, a non-finite Real, or an attempt to set an output / a fixed parameter after
- *   initialization is rejected: FMU_ERROR, a log message, nothing changed; the instance
- *   stays in its state and usable.
+ *   initialization is rejected: FMU_ERROR, a log message, nothing changed.  Strict (the
+ *   default, as the FMI 2.0.4 / 3.0 standards state it): the instance then enters the
+ *   Error state, where only debug logging, reset, free, the FMU-state functions and
+ *   (for diagnostics) get are accepted (fmu_result).  With the parameter lenient_errors =
+ *   true the instance instead stays in its state and usable.
  * - Errors are always passed to the logger; the other categories only when debug logging
  *   is on for them.
  * - An FMU state is a copy of the Model struct (pointers cleared) plus the wrapper's time
@@ -120,6 +123,7 @@ static const char *state_name(const FmuInstance *inst, int s) {
     case ST_INIT: return inst->ver->state_names[1];
     case ST_STEP: return inst->ver->state_names[2];
     case ST_TERMINATED: return inst->ver->state_names[3];
+    case ST_ERROR: return inst->ver->state_names[4];
     default: return "unknown";
     }
 }
@@ -134,6 +138,15 @@ int fmu_allowed(FmuInstance *inst, const char *fn, int mask) {
     if (inst->state & mask) return 1;
     FMU_LOG_ERROR(inst, "%s must not be called in state '%s'", fn, state_name(inst, inst->state));
     return 0;
+}
+
+FmuStatus fmu_result(FmuInstance *inst, const char *fn, FmuStatus status) {
+    if (status != FMU_ERROR || inst->state == ST_ERROR || inst->m.v.lenient_errors) return status;
+    inst->state = ST_ERROR;
+    FMU_LOG_ERROR(inst, "%s failed: the instance is now in the %s state; call %sReset or %sFreeInstance, or restore an "
+                  "FMU state saved before the error (parameter lenient_errors = true keeps the instance usable instead)",
+                  fn, state_name(inst, ST_ERROR), inst->ver->prefix, inst->ver->prefix);
+    return status;
 }
 
 FmuInstance *fmu_alloc_instance(size_t size, const FmuVersion *ver, const char *name, FmuAlloc alloc, FmuFree dealloc) {
@@ -198,8 +211,11 @@ FmuStatus fmu_exit_initialization(FmuInstance *inst, const char *fn) {
     inst->m.time = inst->time;
     s = model_exit_initialization(&inst->m);
     if (s == MODEL_ERROR) {
-        FMU_LOG_ERROR(inst, "%s failed (see previous message); still in %s: correct the parameters/inputs and call it again",
-                      fn, state_name(inst, ST_INIT));
+        if (inst->m.v.lenient_errors)
+            FMU_LOG_ERROR(inst, "%s failed (see previous message); still in %s (lenient_errors): correct the "
+                          "parameters/inputs and call it again", fn, state_name(inst, ST_INIT));
+        else
+            FMU_LOG_ERROR(inst, "%s failed (see previous message)", fn);
         return FMU_ERROR;
     }
     inst->state = ST_STEP;
@@ -312,7 +328,7 @@ FmuStatus fmu_get_values(FmuInstance *inst, const char *fn, const FmuValueRefere
     unsigned int j, first, count;
     const VarInfo *e;
     int arrays = inst->ver->array_vrs;
-    if (!fmu_allowed(inst, fn, ST_INIT | ST_STEP | ST_TERMINATED)) return FMU_ERROR;
+    if (!fmu_allowed(inst, fn, ST_GET)) return FMU_ERROR;
     if (nvr > 0 && (!vr || !out)) {
         FMU_LOG_ERROR(inst, "%s: NULL array argument", fn);
         return FMU_ERROR;
@@ -544,7 +560,8 @@ FmuStatus fmu_deserialize(FmuInstance *inst, const char *fn, const void *buffer,
         FMU_LOG_ERROR(inst, "%s: corrupted state (size or checksum mismatch)", fn);
         return FMU_ERROR;
     }
-    if (h.state != ST_INSTANTIATED && h.state != ST_INIT && h.state != ST_STEP && h.state != ST_TERMINATED) {
+    if (h.state != ST_INSTANTIATED && h.state != ST_INIT && h.state != ST_STEP && h.state != ST_TERMINATED &&
+        h.state != ST_ERROR) {
         FMU_LOG_ERROR(inst, "%s: corrupted state (mode %u)", fn, h.state);
         return FMU_ERROR;
     }

@@ -30,8 +30,14 @@
 /* Same numbers as fmi2Status / fmi3Status (OK, Warning, Discard, Error). */
 typedef enum { FMU_OK = 0, FMU_WARNING = 1, FMU_DISCARD = 2, FMU_ERROR = 3 } FmuStatus;
 
-typedef enum { ST_INSTANTIATED = 1, ST_INIT = 2, ST_STEP = 4, ST_TERMINATED = 8 } FmuState;
-#define ST_ANY (ST_INSTANTIATED | ST_INIT | ST_STEP | ST_TERMINATED)
+/* ST_ERROR: a call returned an error status (strict mode, see fmu_result). */
+typedef enum { ST_INSTANTIATED = 1, ST_INIT = 2, ST_STEP = 4, ST_TERMINATED = 8, ST_ERROR = 16 } FmuState;
+/* Every state, Error included: the functions the standard allows in Error (debug logging,
+ * reset, the FMU-state functions, status queries) and those that fail anyway. */
+#define ST_ANY (ST_INSTANTIATED | ST_INIT | ST_STEP | ST_TERMINATED | ST_ERROR)
+/* States in which values may be read: after initialization started, and in Error for
+ * diagnostics only (FMI 2.0.4 sec. 4.2.4 note on the error state). */
+#define ST_GET (ST_INIT | ST_STEP | ST_TERMINATED | ST_ERROR)
 
 /* Log categories, in the order of the modelDescription.xml. */
 enum { CAT_ERROR, CAT_WARNING, CAT_EVENTS, CAT_ALL, FMU_N_CAT };
@@ -52,7 +58,7 @@ typedef struct {
     unsigned int instance_magic; /* marks a live instance                                      */
     unsigned int state_magic;    /* marks a live saved state                                   */
     char serial_magic[8];        /* first bytes of a serialized state                          */
-    const char *state_names[4];  /* instantiated, initialization, step, terminated            */
+    const char *state_names[5];  /* instantiated, initialization, step, terminated, error     */
     const char *type_names[3];   /* VT_REAL, VT_INTEGER, VT_BOOLEAN                            */
     const char *exited_init_msg; /* logEvents message of a successful ExitInitializationMode   */
     const char *state_arg;       /* name of the FMU state argument ("FMUstate" / "FMUState")   */
@@ -102,6 +108,12 @@ FMU_INTERNAL FmuStatus fmu_set_debug_logging(FmuInstance *inst, const char *fn, 
 /* ---- state machine ------------------------------------------------------------------- */
 /* 1 if inst->state is in mask, else logs "<fn> must not be called in state '...'" and 0. */
 FMU_INTERNAL int fmu_allowed(FmuInstance *inst, const char *fn, int mask);
+/* Every status an FMI function returns for a live instance passes through here.  FMU_ERROR
+ * puts the instance into ST_ERROR (strict, the default), unless the parameter
+ * lenient_errors is true: then a rejected call changes nothing and the instance stays in
+ * its state.  From ST_ERROR only the ST_ANY / ST_GET functions are accepted; reset (or
+ * restoring an FMU state saved before the error) leaves it. */
+FMU_INTERNAL FmuStatus fmu_result(FmuInstance *inst, const char *fn, FmuStatus status);
 FMU_INTERNAL FmuStatus fmu_set_start_time(FmuInstance *inst, const char *fn, double start, int stop_defined, double stop);
 FMU_INTERNAL FmuStatus fmu_enter_initialization(FmuInstance *inst);
 FMU_INTERNAL FmuStatus fmu_exit_initialization(FmuInstance *inst, const char *fn);
