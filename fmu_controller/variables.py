@@ -125,7 +125,8 @@ VARIABLES: tuple[Var, ...] = (
     Var("pinv_sigma_min", "Real", "parameter", "tunable", (), 1e-3, "",
         "singular values of J_hat below this are damped (regularised pseudoinverse)", 0.0),
     Var("pinv_lambda_max", "Real", "parameter", "tunable", (), 1e-2, "",
-        "largest damping factor of the regularised pseudoinverse", 0.0),
+        "largest damping factor of the regularised pseudoinverse; must be >= pinv_sigma_min / sqrt(2) "
+        "(else rejected: the damped inverse would exceed 1 / pinv_sigma_min)", 0.0),
     Var("tau_max", "Real", "parameter", "tunable", ("nq",), 0.0, "N.m", "joint torque limits |tau_i| <= tau_max_i (0: none)", 0.0),
     Var("gravity", "Real", "parameter", "fixed", (3,), lambda robot: list(robot.gravity), "m/s2", "gravity vector, world frame"),
     # ---- parameters: FMI behaviour (read by the FMI layer, fmu_common.c) -----------

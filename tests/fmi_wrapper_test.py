@@ -178,6 +178,35 @@ def test_invalid_parameter_fails_exit_initialization_with_message(version, setti
 
 
 @pytest.mark.parametrize("version", VERSIONS)
+def test_pinv_lambda_max_below_documented_bound_is_rejected(version):
+    """law.h: the damped inverse stays <= 1 / pinv_sigma_min only for pinv_lambda_max >=
+    pinv_sigma_min / sqrt(2); below it ExitInitializationMode and a tunable set fail."""
+    sigma_min = 0.02
+    bound = sigma_min / np.sqrt(2.0)
+    d = Driver(ROBOT, version)
+    try:
+        d.enter_init()
+        d.set("q", Q0)
+        d.set("pinv_sigma_min", [sigma_min])
+        d.set("pinv_lambda_max", [bound * (1 - 1e-9)])
+        with pytest.raises(FMICallException):
+            d.exit_init()
+        assert any("pinv_lambda_max" in m and "sqrt(2)" in m for s, _, m in d.messages if s == ERROR), d.log_text()
+    finally:
+        d.free()
+    d = _started(version, lenient_errors=True, pinv_sigma_min=[sigma_min], pinv_lambda_max=[bound])  # at the bound: ok
+    try:
+        _run(d, 0, 2)
+        with pytest.raises(FMICallException):
+            d.set("pinv_lambda_max", [0.5 * bound])  # tunable in step mode: rolled back
+        assert "pinv_lambda_max" in d.log_text()
+        assert d.get("pinv_lambda_max")[0] == bound
+        _run(d, 2, 2)
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
 def test_calls_in_wrong_state_fail_without_crash(version):
     d = Driver(ROBOT, version)
     try:

@@ -441,6 +441,7 @@ def test_gram_and_svd_paths_agree(robot, task):
     assert inst["jhat_cond"][0] == pytest.approx(s.max() / s.min(), rel=1e-7)
     qdd_gram = inst["qdd_cmd"].copy()
     inst["pinv_sigma_min"] = 0.9 * s.min()  # Gram path refused (margin 2), SVD path undamped
+    inst["pinv_lambda_max"] = s.min()  # >= pinv_sigma_min / sqrt(2), the bound model.c enforces
     assert inst.step() == MODEL_OK
     assert inst.debug("path")[0] == 0.0
     np.testing.assert_allclose(inst["qdd_cmd"], qdd_gram, rtol=1e-9, atol=1e-9 * np.abs(qdd_gram).max())

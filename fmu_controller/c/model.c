@@ -143,6 +143,16 @@ ModelStatus model_check_parameters(Model *m) {
           check_nonneg(m, "pinv_sigma_min", &v->pinv_sigma_min, 1);
     ok &= check_finite(m, "pinv_lambda_max", &v->pinv_lambda_max, 1) &&
           check_nonneg(m, "pinv_lambda_max", &v->pinv_lambda_max, 1);
+    /* law.h: the damped inverse s / (s^2 + lambda^2) stays <= 1 / pinv_sigma_min only for
+     * pinv_lambda_max >= pinv_sigma_min / sqrt(2) (its slope at s = pinv_sigma_min is
+     * 2 lambda_max^2 - sigma_min^2 over a positive denominator). */
+    if (isfinite(v->pinv_sigma_min) && isfinite(v->pinv_lambda_max) &&
+        v->pinv_lambda_max < 0.70710678118654752440 * v->pinv_sigma_min * (1.0 - 1e-12)) { /* round-off: at the bound is fine */
+        logf_(m, MODEL_ERROR, "parameter pinv_lambda_max = %g is below pinv_sigma_min / sqrt(2) = %g: the damped "
+              "pseudoinverse would exceed 1 / pinv_sigma_min (law.h); raise pinv_lambda_max or lower pinv_sigma_min",
+              v->pinv_lambda_max, 0.70710678118654752440 * v->pinv_sigma_min);
+        ok = 0;
+    }
     ok &= check_finite(m, "tau_max", v->tau_max, ROBOT_NQ) && check_nonneg(m, "tau_max", v->tau_max, ROBOT_NQ);
     ok &= check_finite(m, "gravity", v->gravity, 3);
     if (!ok) {
