@@ -9,6 +9,13 @@ Development aid: if the environment variable ``FMU_CONTROLLER_C_OVERLAY`` names 
 directory, its ``*.c``/``*.h`` files replace those of ``c/`` with the same name (e.g. to
 build the FMI wrappers against a stub of a core file that does not exist yet).  Never set
 it for a release build.
+
+Sanitizer build: with ``FMU_CONTROLLER_SANITIZE=1`` every library (FMUs and ctypes test
+libraries) is compiled with AddressSanitizer and UndefinedBehaviorSanitizer
+(:data:`SANITIZE_FLAGS`, any finding aborts).  The generated sources then include the
+marker header ``fmu_sanitize.h``, so such an FMU has its own build hash and cache
+directory and never replaces or passes for a release FMU.  A host that is not itself
+ASan-built must preload the sanitizer runtime: see ``tests/sanitize.sh``.
 """
 from __future__ import annotations
 
@@ -22,7 +29,7 @@ from typing import Sequence
 from .codegen import write_model_vars, write_robot_data
 from .robot import RobotModel, load_robot
 
-__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "generate_sources", "compile_sources", "compile_library",
+__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "OVERLAY_ENV", "SANITIZE_ENV", "SANITIZE_FLAGS", "sanitize_enabled", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
@@ -32,6 +39,17 @@ CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpe
 CORE_SOURCES: tuple[str, ...] = ("linalg.c", "rbd.c", "law.c", "model.c")
 #: Environment variable naming a development overlay directory of C files (see module doc).
 OVERLAY_ENV = "FMU_CONTROLLER_C_OVERLAY"
+#: Environment variable: ``1`` builds with :data:`SANITIZE_FLAGS` (see module doc).
+SANITIZE_ENV = "FMU_CONTROLLER_SANITIZE"
+#: Extra compiler flags of the sanitizer build.
+SANITIZE_FLAGS: tuple[str, ...] = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                                   "-fno-omit-frame-pointer", "-g")
+_SANITIZE_MARKER = "fmu_sanitize.h"
+
+
+def sanitize_enabled() -> bool:
+    """True when ``$FMU_CONTROLLER_SANITIZE`` asks for the ASan + UBSan build (``1``, ``true``, ``yes``)."""
+    return os.environ.get(SANITIZE_ENV, "").strip().lower() in ("1", "true", "yes", "on")
 
 
 def fmi_wrapper_sources(fmi_version: int) -> list[str]:
@@ -84,6 +102,13 @@ def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | 
     for name, f in _c_files().items():
         shutil.copy2(f, src_dir / name)
         files.append(src_dir / name)
+    marker = src_dir / _SANITIZE_MARKER
+    if sanitize_enabled():
+        marker.write_text("/* Marker: built with " + " ".join(SANITIZE_FLAGS) + " (FMU_CONTROLLER_SANITIZE=1).\n"
+                          " * Not included by any source; it only gives the build its own hash. */\n")
+        files.append(marker)
+    elif marker.exists():
+        marker.unlink()
     files += write_robot_data(model, src_dir)
     files += write_model_vars(model, src_dir)
     if fmi_version is not None:
@@ -112,6 +137,8 @@ def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_ver
     """
     src_dir, out_path = Path(src_dir), Path(out_path)
     flags = list(CFLAGS)
+    if sanitize_enabled():
+        flags += SANITIZE_FLAGS
     if fmi_version is None:
         flags.remove("-fvisibility=hidden")
     else:

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Second CI stage: the controller FMUs built with AddressSanitizer + UndefinedBehaviorSanitizer
+# (fmu_controller/build.py, FMU_CONTROLLER_SANITIZE=1; any finding aborts the process) and run
+# through the FMI tests, the fuzz suite, the leak driver and a 1 s co-simulation.
+#
+# Python itself is not ASan-built, so the sanitizer runtime of the compiler that builds the
+# FMUs is preloaded; leak detection is off inside Python (its own allocations at exit would be
+# reported) -- the FMU's leaks are checked by tests/fmu_leak_test.py (RSS, and LeakSanitizer
+# on its stand-alone C driver, which is not a Python process).
+# Usage: tests/sanitize.sh [python]   (default: .venv/bin/python, else python3)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${1:-${PYTHON_BIN:-}}
+if [ -z "$PY" ]; then
+    if [ -x .venv/bin/python ]; then PY=.venv/bin/python; else PY=python3; fi
+fi
+export CC=${CC:-gcc}
+ASAN_RT=$("$CC" -print-file-name=libasan.so)
+if [ ! -e "$ASAN_RT" ]; then
+    echo "sanitize.sh: $CC has no libasan.so ($ASAN_RT); install the compiler's ASan runtime (Debian: libasan8)" >&2
+    exit 1
+fi
+WORK=$(mktemp -d "${TMPDIR:-/tmp}/fmu-sanitize.XXXXXX")
+trap 'rm -rf "$WORK"' EXIT
+export FMU_CONTROLLER_SANITIZE=1
+export FMU_CONTROLLER_CACHE="$WORK/cache"     # sanitized FMUs never mix with release ones
+export FMU_SANITIZE_RUNTIME="$ASAN_RT"        # read by fmu_leak_test (its C driver)
+export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:halt_on_error=1:detect_stack_use_after_return=1
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+export FUZZ_EXAMPLES=${FUZZ_EXAMPLES:-}
+
+echo "== sanitize: FMI tests, fuzz suite, leak test (ASan + UBSan, runtime $ASAN_RT)"
+# Deselected: tests that interpose malloc themselves or inspect the binary's linkage and
+# exports, which the sanitizer runtime changes by design.
+LD_PRELOAD="$ASAN_RT" "$PY" -m pytest -q -p no:cacheprovider \
+    tests/fmi_wrapper_test.py tests/fmu_test.py tests/fmu_fuzz_test.py tests/fmu_leak_test.py \
+    -k "not no_heap_allocation and not only_fmi_functions_are_exported and not prebuilt"
+
+for SCEN in paper-position-only three-finger-position-only; do
+    for FMI in 2 3; do
+        echo "== sanitize: 1 s co-simulation $SCEN, FMI $FMI"
+        LD_PRELOAD="$ASAN_RT" "$PY" -m cosim run "$SCEN" --fmi "$FMI" --t-end 1.0 --no-plots --quiet \
+            --out "$WORK/run_${SCEN}_$FMI"
+        "$PY" - "$WORK/run_${SCEN}_$FMI" <<'PYEOF'
+import json, sys, pathlib
+s = json.loads((pathlib.Path(sys.argv[1]) / "summary.json").read_text())
+assert s["status"] == "ok" and s["t_reached"] >= 1.0 - 1e-9, s
+print("co-simulation ok, t_reached =", s["t_reached"])
+PYEOF
+    done
+done
+echo "== sanitize: clean"
