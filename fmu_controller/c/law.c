@@ -112,13 +112,40 @@ void law_rotvec_to_R(const double v[3], double R[9]) {
 
 /* ---- object frame ------------------------------------------------------------------- */
 
-void law_triangle_frame(const double *pc, double R[9]) {
+/* Frame of two contacts (also the fallback of collinear or coincident ones): x along p2 - p1,
+ * z the part of world +z (world +y if x is within 1e-6 rad of vertical) normal to x, y = z x x.
+ * Coincident p1 = p2 give x = world +x.  See law.h. */
+static void two_point_frame(const double x_in[3], double R[9]) {
+    double x[3] = {x_in[0], x_in[1], x_in[2]}, z[3], y[3];
+    double nx = sqrt(dot3(x, x));
+    if (nx > 0.0) for (int i = 0; i < 3; i++) x[i] /= nx;
+    else x[0] = 1.0, x[1] = 0.0, x[2] = 0.0;
+    double u[3] = {0.0, 0.0, 1.0};
+    for (int pass = 0; pass < 2; pass++) {
+        double a = dot3(u, x);
+        for (int i = 0; i < 3; i++) z[i] = u[i] - a * x[i];
+        double nz = sqrt(dot3(z, z));
+        if (nz >= 1e-6 || pass == 1) { for (int i = 0; i < 3; i++) z[i] /= nz; break; }
+        u[1] = 1.0, u[2] = 0.0; /* x (nearly) vertical: use world +y */
+    }
+    cross(z, x, y);
+    for (int i = 0; i < 3; i++) { R[3 * i] = x[i]; R[3 * i + 1] = y[i]; R[3 * i + 2] = z[i]; }
+}
+
+void law_triangle_frame(int nc, const double *pc, double R[9]) {
     double x[3], d[3], z[3], y[3];
-    for (int i = 0; i < 3; i++) { x[i] = pc[3 + i] - pc[i]; d[i] = pc[6 + i] - pc[i]; }
+    if (nc < 2) { /* one contact: no direction at all */
+        for (int i = 0; i < 9; i++) R[i] = (i % 4) == 0 ? 1.0 : 0.0;
+        return;
+    }
+    for (int i = 0; i < 3; i++) x[i] = pc[3 + i] - pc[i];
+    if (nc < 3) { two_point_frame(x, R); return; }
+    for (int i = 0; i < 3; i++) d[i] = pc[6 + i] - pc[i];
     cross(x, d, z);
     double nx = sqrt(dot3(x, x)), nz = sqrt(dot3(z, z));
-    if (nx <= 0.0) nx = 1.0;
-    if (nz <= 0.0) nz = 1.0;
+    /* p1, p2, p3 collinear to 1e-9 rad (or two of them coincident): no plane, use the rule
+     * of two contacts */
+    if (!(nz > 1e-9 * nx * sqrt(dot3(d, d)))) { two_point_frame(x, R); return; }
     for (int i = 0; i < 3; i++) { x[i] /= nx; z[i] /= nz; }
     cross(z, x, y);
     for (int i = 0; i < 3; i++) { R[3 * i] = x[i]; R[3 * i + 1] = y[i]; R[3 * i + 2] = z[i]; }
@@ -135,7 +162,7 @@ void law_capture_offsets(int rigid, int nc, const double *Rc, const double *pc,
     for (int i = 0; i < nc; i++)
         for (int k = 0; k < 3; k++) pO[k] += pc[3 * i + k] / nc;
     if (rigid) memcpy(RO, Rc, sizeof RO);
-    else law_triangle_frame(pc, Rtri), memcpy(RO, Rtri, sizeof RO);
+    else law_triangle_frame(nc, pc, Rtri), memcpy(RO, Rtri, sizeof RO);
     for (int i = 0; i < nc; i++) {
         const double *Rf = carrier_frame(rigid, Rc, i, Rtri);
         double d[3] = {pO[0] - pc[3 * i], pO[1] - pc[3 * i + 1], pO[2] - pc[3 * i + 2]};
@@ -154,7 +181,7 @@ void law_offsets_from_param(int nc, const double *grasp_offset, double *offset_p
 void law_object_pose(int rigid, int nc, const double *Rc, const double *pc,
                      const double *offset_p, const double *offset_R, double R_O[9], double p_O[3]) {
     double Rtri[9];
-    if (!rigid) law_triangle_frame(pc, Rtri);
+    if (!rigid) law_triangle_frame(nc, pc, Rtri);
     p_O[0] = p_O[1] = p_O[2] = 0.0;
     for (int i = 0; i < nc; i++) {
         const double *Rf = carrier_frame(rigid, Rc, i, Rtri);

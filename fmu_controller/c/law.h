@@ -176,8 +176,19 @@ void law_R_to_euler_xyz(const double R[9], double e[3]);
 void law_rotvec(const double R[9], double v[3]);            /* log map, angle in [0, pi] */
 void law_rotvec_to_R(const double v[3], double R[9]);       /* exp map                  */
 
-/* Frame of the fingertip triangle: x along p2 - p1, z along (p2 - p1) x (p3 - p1). */
-void law_triangle_frame(const double *pc, double R[9]);
+/* Frame of the point contacts pc (nc x 3, world), the carrier of the object orientation for
+ * fingers (docs/architecture.md "Object frame"); reads only pc[0 .. 3 min(nc, 3) - 1]:
+ * - nc >= 3: the triangle of the FIRST THREE contacts: x along p2 - p1, z along
+ *   (p2 - p1) x (p3 - p1), y = z x x.  Contacts 4.. do not enter the orientation (they do
+ *   enter the position, the grasp matrix and the internal forces).
+ * - nc == 2, and nc >= 3 with p1, p2, p3 collinear (|(p2-p1) x (p3-p1)| <= 1e-9 |p2-p1| |p3-p1|):
+ *   x along p2 - p1 (world +x if p1 = p2); z = the component of world +z normal to x,
+ *   normalised (world +y instead when that component is below 1e-6, i.e. x within 1e-6 rad
+ *   of vertical); y = z x x.  The rotation about the line p1 p2 cannot be observed from two
+ *   points: this fixed rule supplies it, so the estimated object orientation about that
+ *   line stays at its captured value while the line keeps its tilt.
+ * - nc < 2: the identity. */
+void law_triangle_frame(int nc, const double *pc, double R[9]);
 /* Object pose at the grasp start (architecture.md: O at the centroid of the contacts,
  * orientation of contact 1 or of the fingertip triangle) and the offsets of the object
  * frame in each contact frame (hands) or in the triangle frame (fingers). */
