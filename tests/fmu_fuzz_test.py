@@ -18,7 +18,7 @@ Robots: the shipped ones (FMI 2 and 3) and the generated ones of
 :data:`urdf_gen.FUZZ_SPECS` (2 to 5 contacts, point and rigid, 1 to 8 joints per chain; each
 with one FMI version, alternating, to bound the build time).
 
-Cost: ``FUZZ_EXAMPLES`` (default 12) sequences of up to 40 calls per robot and version;
+Cost: ``FUZZ_EXAMPLES`` (default 25) sequences of up to 40 calls per robot and version;
 derandomized, so CI runs the same sequences every time.  For a longer local run:
 ``FUZZ_EXAMPLES=500 python -m pytest tests/fmu_fuzz_test.py``.
 """
@@ -45,7 +45,7 @@ from urdf_gen import FUZZ_SPECS, write_urdf
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 INST, INIT, STEP, TERM, ERR = "instantiated", "init", "step", "terminated", "error"
-EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "12") or 12)
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "25") or 25)
 STEPS = 40
 #: Parameters the fuzzer sets (base name -> kind); random values, some of which the model refuses.
 PARAMS = {"kP": "nonneg", "kI": "nonneg", "Bj": "nonneg", "Kj": "nonneg", "object_mass": "nonneg",
@@ -345,6 +345,10 @@ class FmuMachine(RuleBasedStateMachine):
         self.must(good, s, "SetDebugLogging")
 
     # ---- FMU state ------------------------------------------------------------------
+    @property
+    def byte(self):
+        return ctypes.c_char if self.version == 2 else ctypes.c_uint8
+
     def _state_fn(self, name: str):
         return self.fn(name if self.version == 2 else name.replace("FMUstate", "FMUState")
                        .replace("DeSerialize", "Deserialize"))
@@ -386,7 +390,7 @@ class FmuMachine(RuleBasedStateMachine):
         h = ctypes.c_void_p(self.live_states[key])
         size = ctypes.c_size_t()
         self.expect(self._state_fn("SerializedFMUstateSize")(self.c, h, ctypes.byref(size)), OK, "size")
-        buf = (ctypes.c_char * size.value)()
+        buf = (self.byte * size.value)()
         self.expect(self._state_fn("SerializeFMUstate")(self.c, h, buf, size.value), OK, "serialize")
         return (bytes(buf), snap)
 
@@ -406,7 +410,7 @@ class FmuMachine(RuleBasedStateMachine):
             data = data + b"\0"
         elif damage == "garbage":
             data = bytes((7 * i + 3) % 256 for i in range(len(data)))
-        buf = (ctypes.c_char * max(len(data), 1)).from_buffer_copy(data or b"\0")
+        buf = (self.byte * max(len(data), 1)).from_buffer_copy(data or b"\0")
         p = ctypes.c_void_p()
         s = self._state_fn("DeSerializeFMUstate")(self.c, buf, len(data), ctypes.byref(p))
         self.must(damage == "none", s, f"deserialize ({damage})")
