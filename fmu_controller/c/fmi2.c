@@ -6,11 +6,16 @@
  * Behaviour worth knowing (documented in docs of fmu_controller.model_description too):
  * - A call made in the wrong state, with an unknown value reference, a value of the wrong
  *   type, a non-finite Real, or an attempt to set an output / a fixed parameter after
- *   initialization is REJECTED: it returns fmi2Error, logs why, and changes nothing.  The
- *   instance stays in its state and can be used further (it does not enter the FMI
- *   "error" state).  The same holds for a doStep the model refuses (e.g. NaN input).
- * - fmi2ExitInitializationMode with invalid parameters returns fmi2Error and stays in
- *   initialization mode, so the parameters can be corrected and the call repeated.
+ *   initialization is REJECTED: it returns fmi2Error, logs why, and changes nothing.  As
+ *   the standard states (FMI 2.0.4 sec. 2.1.3 and 4.2.4), the instance is then in the error
+ *   state: only fmi2FreeInstance, fmi2Reset, fmi2SetDebugLogging, the FMU-state functions
+ *   and (for diagnostics) fmi2Get* / fmi2Get*Status are accepted; fmi2SetFMUstate with a
+ *   state saved before the error, or fmi2Reset, leaves it.  The same holds for a doStep the
+ *   model refuses (e.g. NaN input) and a failed fmi2ExitInitializationMode.
+ * - With the fixed parameter lenient_errors = true (set before initialization) a rejected
+ *   call instead leaves the instance in its state and usable, and a failed
+ *   fmi2ExitInitializationMode stays in initialization mode so the parameters can be
+ *   corrected and the call repeated.
  * - Tunable parameters set in step mode are checked at once (model_check_parameters);
  *   an invalid value is rolled back and fmi2Error returned.
  * - Messages with status error are always passed to the logger; the other categories

@@ -8,11 +8,12 @@
  *
  * Same policies as fmi2.c: rejected calls (wrong state, unknown value reference, wrong
  * type, wrong nValues, non-finite Float64, output or fixed parameter after
- * initialization) return fmi3Error with a log message and change nothing; the instance
- * stays usable.  fmi3ExitInitializationMode with invalid parameters stays in
- * initialization mode.  Errors are always logged; other categories when debug logging is
- * on.  No event mode, no early return, no intermediate update.  No heap use in
- * fmi3DoStep.
+ * initialization) return fmi3Error with a log message and change nothing, and the instance
+ * enters the Error state (FMI 3.0 sec. 2.2.3: then only fmi3FreeInstance, fmi3Reset,
+ * fmi3SetDebugLogging, the FMU-state functions and diagnostic fmi3Get* are accepted),
+ * unless the parameter lenient_errors is true (then it stays in its state and usable).
+ * Errors are always logged; other categories when debug logging is on.  No event mode,
+ * no early return, no intermediate update.  No heap use in fmi3DoStep.
  *
  * Thin FMI 3 layer: the logic is in fmu_common.c; here only the FMI 3 types, statuses,
  * argument conventions and the functions that exist in FMI 3 only.
