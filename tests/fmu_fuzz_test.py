@@ -39,11 +39,19 @@ from hypothesis import strategies as st
 from hypothesis.stateful import Bundle, RuleBasedStateMachine, consumes, initialize, invariant, precondition, rule, \
     run_state_machine_as_test
 
+import fmu_helpers
 from fmu_controller.package import build_fmu
 from fmu_helpers import ROBOTS, Driver, unzipped
 from urdf_gen import FUZZ_SPECS, write_urdf
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
+# FMI 2 memory callbacks: calloc/free by global symbol lookup, so that a preloaded
+# AddressSanitizer runtime (tests/sanitize.sh) guards the FMU's allocations.  fmpy's own
+# callbacks are libc's functions looked up in libc itself, which bypass it.
+_PROCESS = ctypes.CDLL(None)
+_CALLOC, _FREE = _PROCESS.calloc, _PROCESS.free
+_CALLOC.argtypes, _CALLOC.restype = [ctypes.c_size_t, ctypes.c_size_t], ctypes.c_void_p
+_FREE.argtypes, _FREE.restype = [ctypes.c_void_p], None
 INST, INIT, STEP, TERM, ERR = "instantiated", "init", "step", "terminated", "error"
 EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "25") or 25)
 STEPS = 40
@@ -167,7 +175,12 @@ class FmuMachine(RuleBasedStateMachine):
         self.instantiate()
 
     def instantiate(self):
-        self.d = Driver(self.robot, self.version, unzipdir=self.unzipdir)
+        saved = fmu_helpers.fmpy_calloc, fmu_helpers.fmpy_free
+        fmu_helpers.fmpy_calloc, fmu_helpers.fmpy_free = _CALLOC, _FREE
+        try:
+            self.d = Driver(self.robot, self.version, unzipdir=self.unzipdir)
+        finally:
+            fmu_helpers.fmpy_calloc, fmu_helpers.fmpy_free = saved
         self.mode, self.time, self.lenient = INST, 0.0, False
         self.live_states = {}
 
