@@ -25,8 +25,14 @@ trap 'rm -rf "$WORK"' EXIT
 export FMU_CONTROLLER_SANITIZE=1
 export FMU_CONTROLLER_CACHE="$WORK/cache"     # sanitized FMUs never mix with release ones
 export FMU_SANITIZE_RUNTIME="$ASAN_RT"        # read by fmu_leak_test (its C driver)
-export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:halt_on_error=1:detect_stack_use_after_return=1
-export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+# Reports also go to files: pytest captures stderr and loses it when a finding aborts.
+export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1:halt_on_error=1:detect_stack_use_after_return=1:log_path=$WORK/asan
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1:log_path=$WORK/ubsan
+report() {
+    echo "sanitize.sh: FAILED ($1); sanitizer reports:" >&2
+    cat "$WORK"/asan.* "$WORK"/ubsan.* 2>/dev/null >&2 || echo "(none written)" >&2
+    exit 1
+}
 export FUZZ_EXAMPLES=${FUZZ_EXAMPLES:-}
 
 echo "== sanitize: FMI tests, fuzz suite, leak test (ASan + UBSan, runtime $ASAN_RT)"
@@ -34,13 +40,13 @@ echo "== sanitize: FMI tests, fuzz suite, leak test (ASan + UBSan, runtime $ASAN
 # exports, which the sanitizer runtime changes by design.
 LD_PRELOAD="$ASAN_RT" "$PY" -m pytest -q -p no:cacheprovider \
     tests/fmi_wrapper_test.py tests/fmu_test.py tests/fmu_fuzz_test.py tests/fmu_leak_test.py \
-    -k "not no_heap_allocation and not only_fmi_functions_are_exported and not prebuilt"
+    -k "not no_heap_allocation and not only_fmi_functions_are_exported and not prebuilt" || report "pytest"
 
 for SCEN in paper-position-only three-finger-position-only; do
     for FMI in 2 3; do
         echo "== sanitize: 1 s co-simulation $SCEN, FMI $FMI"
         LD_PRELOAD="$ASAN_RT" "$PY" -m cosim run "$SCEN" --fmi "$FMI" --t-end 1.0 --no-plots --quiet \
-            --out "$WORK/run_${SCEN}_$FMI"
+            --out "$WORK/run_${SCEN}_$FMI" || report "cosim run $SCEN"
         "$PY" - "$WORK/run_${SCEN}_$FMI" <<'PYEOF'
 import json, sys, pathlib
 s = json.loads((pathlib.Path(sys.argv[1]) / "summary.json").read_text())
