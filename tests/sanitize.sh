@@ -7,7 +7,10 @@
 # FMUs is preloaded; leak detection is off inside Python (its own allocations at exit would be
 # reported) -- the FMU's leaks are checked by tests/fmu_leak_test.py (RSS, and LeakSanitizer
 # on its stand-alone C driver, which is not a Python process).
+# libstdc++ is preloaded too: ASan's __cxa_throw interceptor needs it present at start-up
+# (matplotlib's C++ extension throws during import in the co-simulation).
 # Usage: tests/sanitize.sh [python]   (default: .venv/bin/python, else python3)
+#        SANITIZE_STAGES="pytest cosim" (default both) selects the stages.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${1:-${PYTHON_BIN:-}}
@@ -20,6 +23,10 @@ if [ ! -e "$ASAN_RT" ]; then
     echo "sanitize.sh: $CC has no libasan.so ($ASAN_RT); install the compiler's ASan runtime (Debian: libasan8)" >&2
     exit 1
 fi
+STDCXX_RT=$("$CC" -print-file-name=libstdc++.so)
+PRELOAD="$ASAN_RT"
+if [ -e "$STDCXX_RT" ]; then PRELOAD="$ASAN_RT $STDCXX_RT"; fi
+STAGES=${SANITIZE_STAGES:-pytest cosim}
 WORK=$(mktemp -d "${TMPDIR:-/tmp}/fmu-sanitize.XXXXXX")
 trap 'rm -rf "$WORK"' EXIT
 export FMU_CONTROLLER_SANITIZE=1
@@ -35,17 +42,20 @@ report() {
 }
 export FUZZ_EXAMPLES=${FUZZ_EXAMPLES:-}
 
-echo "== sanitize: FMI tests, fuzz suite, leak test (ASan + UBSan, runtime $ASAN_RT)"
+if [[ " $STAGES " == *" pytest "* ]]; then
+echo "== sanitize: FMI tests, fuzz suite, leak test (ASan + UBSan, preload $PRELOAD)"
 # Deselected: tests that interpose malloc themselves or inspect the binary's linkage and
 # exports, which the sanitizer runtime changes by design.
-LD_PRELOAD="$ASAN_RT" "$PY" -m pytest -q -p no:cacheprovider \
+LD_PRELOAD="$PRELOAD" "$PY" -m pytest -q -p no:cacheprovider \
     tests/fmi_wrapper_test.py tests/fmu_test.py tests/fmu_fuzz_test.py tests/fmu_leak_test.py \
     -k "not no_heap_allocation and not only_fmi_functions_are_exported and not prebuilt" || report "pytest"
+fi
 
+if [[ " $STAGES " == *" cosim "* ]]; then
 for SCEN in paper-position-only three-finger-position-only; do
     for FMI in 2 3; do
         echo "== sanitize: 1 s co-simulation $SCEN, FMI $FMI"
-        LD_PRELOAD="$ASAN_RT" "$PY" -m cosim run "$SCEN" --fmi "$FMI" --t-end 1.0 --no-plots --quiet \
+        LD_PRELOAD="$PRELOAD" "$PY" -m cosim run "$SCEN" --fmi "$FMI" --t-end 1.0 --no-plots --quiet \
             --out "$WORK/run_${SCEN}_$FMI" || report "cosim run $SCEN"
         "$PY" - "$WORK/run_${SCEN}_$FMI" <<'PYEOF'
 import json, sys, pathlib
@@ -55,4 +65,5 @@ print("co-simulation ok, t_reached =", s["t_reached"])
 PYEOF
     done
 done
+fi
 echo "== sanitize: clean"
