@@ -5,9 +5,15 @@ hand-written sources in ``c/``; :func:`compile_sources` compiles a set of them i
 library and :func:`compile_library` does both (used by the FMU packaging and, without the
 FMI wrappers, by the tests, which call the C functions through ctypes).
 
-
 The hand-written sources come from ``c/`` unless a function is given another directory
 (``c_dir``), e.g. the tests build every FMU of a session from one snapshot of ``c/``.
+
+Sanitizer build: with ``FMU_CONTROLLER_SANITIZE=1`` every library (FMUs and ctypes test
+libraries) is compiled with AddressSanitizer and UndefinedBehaviorSanitizer
+(:data:`SANITIZE_FLAGS`, any finding aborts).  The generated sources then include the
+marker header ``fmu_sanitize.h``, so such an FMU has its own build hash and cache
+directory and never replaces or passes for a release FMU.  A host that is not itself
+ASan-built must preload the sanitizer runtime: see ``tests/sanitize.sh``.
 """
 from __future__ import annotations
 
@@ -24,12 +30,24 @@ from .codegen import write_model_vars, write_robot_data
 from .model_description import fmu_info_header, model_description
 from .sources import CMAKE_FILE, CORE_SOURCES, GENERATED_SOURCES, TEST_FILES, TEST_SOURCES, fmi_wrapper_sources
 
-__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "generate_sources", "compile_sources", "compile_library",
+__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "SANITIZE_ENV", "SANITIZE_FLAGS",
+           "sanitize_enabled", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
 CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                            "-fvisibility=hidden")
+#: Environment variable: ``1`` builds with :data:`SANITIZE_FLAGS` (see module doc).
+SANITIZE_ENV = "FMU_CONTROLLER_SANITIZE"
+#: Extra compiler flags of the sanitizer build.
+SANITIZE_FLAGS: tuple[str, ...] = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+                                   "-fno-omit-frame-pointer", "-g")
+_SANITIZE_MARKER = "fmu_sanitize.h"
+
+
+def sanitize_enabled() -> bool:
+    """True when ``$FMU_CONTROLLER_SANITIZE`` asks for the ASan + UBSan build (``1``, ``true``, ``yes``)."""
+    return os.environ.get(SANITIZE_ENV, "").strip().lower() in ("1", "true", "yes", "on")
 
 
 class BuildError(RuntimeError):
@@ -76,6 +94,13 @@ def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | 
             continue
         shutil.copy2(f, src_dir / name)
         files.append(src_dir / name)
+    marker = src_dir / _SANITIZE_MARKER
+    if sanitize_enabled():
+        marker.write_text("/* Marker: built with " + " ".join(SANITIZE_FLAGS) + " (FMU_CONTROLLER_SANITIZE=1).\n"
+                          " * Not included by any source; it only gives the build its own hash. */\n")
+        files.append(marker)
+    elif marker.exists():
+        marker.unlink()
     files += write_robot_data(model, src_dir)
     files += write_model_vars(model, src_dir)
     if fmi_version is not None:
@@ -102,6 +127,8 @@ def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_ver
     """
     src_dir, out_path = Path(src_dir), Path(out_path)
     flags = list(CFLAGS)
+    if sanitize_enabled():
+        flags += SANITIZE_FLAGS
     if fmi_version is None:
         flags.remove("-fvisibility=hidden")
     else:
