@@ -141,7 +141,8 @@ def test_two_finger_fmu_rejects_the_grasp_clearly(tmp_path):
     """A whole FMU of a 2-finger robot with one joint per finger (nq = 2) builds, and
     exitInitializationMode fails with the "degenerate grasp" error (docs/architecture.md:
     with two point contacts G loses column rank, G^T G in (19) is singular), instead of
-    reading past the contact arrays; the instance stays usable (still in initialization)."""
+    reading past the contact arrays.  Strict by default (Error state); with ``lenient_errors``
+    the instance stays usable (still in initialization)."""
     from fmpy import extract
     from fmpy.fmi1 import FMICallException
 
@@ -168,7 +169,21 @@ def test_two_finger_fmu_rejects_the_grasp_clearly(tmp_path):
         fmu = build_fmu(urdf, version, tmp_path / "fmu")
         d = Driver("one2", version, logging_on=True,
                    unzipdir=extract(str(fmu), unzipdir=str(tmp_path / f"x{version}")))
+        # strict (the default): the failed exitInitializationMode puts the instance in the
+        # FMI Error state, so a further set is refused
         d.enter_init()
+        d.set("q", np.array([0.2, -0.1]))
+        with pytest.raises(FMICallException):
+            d.exit_init()
+        assert "degenerate grasp" in d.log_text()
+        with pytest.raises(FMICallException):
+            d.set("q", np.array([0.1, 0.1]))
+        d.free()
+        # lenient_errors: the instance stays in initialization mode and accepts a corrected set
+        d = Driver("one2", version, logging_on=True,
+                   unzipdir=extract(str(fmu), unzipdir=str(tmp_path / f"y{version}")))
+        d.enter_init()
+        d.set("lenient_errors", True)
         d.set("q", np.array([0.2, -0.1]))
         with pytest.raises(FMICallException):
             d.exit_init()
