@@ -16,10 +16,16 @@ from fmu_controller.robot import RobotModel, documented_q0
 from .disturbance import make_disturbance
 from .flexible import BeamParameters
 
-__all__ = ["PlantOptions", "parse_options", "SOLVERS", "OBJECTS"]
+__all__ = ["PlantOptions", "parse_options", "parse_faults", "SOLVERS", "OBJECTS", "FAULT_KINDS"]
 
 SOLVERS = ("auto", "rk4", "generalized_alpha")
 OBJECTS = ("rigid", "flexible", "none")
+#: Fault kinds of the ``faults`` option and their keys (required keys first; see docs/plant.md).
+FAULT_KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
+    "contact_break": (("time", "contact"), {}),
+    "sensor_dropout": (("time",), {"duration": 0.01}),
+    "torque_saturation": ((), {"time": 0.0, "scale": 1.0}),
+}
 
 
 @dataclass
@@ -49,6 +55,7 @@ class PlantOptions:
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     check_step_size: bool = True
     solver_settings: Mapping | None = None
+    faults: Any = None
 
 
 _NAMES = {f.name for f in fields(PlantOptions)}
@@ -155,6 +162,73 @@ def parse_options(robot: RobotModel, grasp: str, options: Mapping[str, Any]) -> 
     if o.solver_settings is not None and not isinstance(o.solver_settings, Mapping):
         raise ValueError("option 'solver_settings': give a dict of dotted exu.SimulationSettings paths -> values, "
                          "e.g. {'linearSolver.solverType': exu.LinearSolverType.EigenDense}")
+    o.faults = parse_faults(robot, o.faults)
     if not isinstance(o.check_step_size, (bool, np.bool_)):
         raise ValueError(f"option 'check_step_size': need True or False, got {o.check_step_size!r}")
     return o
+
+
+def parse_faults(robot: RobotModel, faults: Any) -> list[dict[str, Any]]:
+    """Check the ``faults`` option and return it as a list of complete fault dicts.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        the plant's robot (contact count, URDF effort limits).
+    faults : list of dict or None
+        each ``{"kind": ..., ...}`` with the keys of :data:`FAULT_KINDS`:
+        ``contact_break`` (``time`` s, ``contact`` 1-based), ``sensor_dropout`` (``time`` s,
+        ``duration`` s, default 0.01), ``torque_saturation`` (``time`` s, default 0; ``scale``
+        of the URDF effort limits, default 1).
+
+    Returns
+    -------
+    list of dict
+        the faults with defaults filled in, ``time`` as float, ``contact`` as int.
+
+    Raises
+    ------
+    ValueError
+        naming the fault (``faults[i]``) and the bad key or value.
+    """
+    if faults is None:
+        return []
+    if isinstance(faults, Mapping) or not isinstance(faults, (list, tuple)):
+        raise ValueError(f"option 'faults': give a list of fault tables, e.g. [{{'kind': 'contact_break', 'time': 1.0, "
+                         f"'contact': 1}}], got {faults!r}")
+    out = []
+    for i, f in enumerate(faults):
+        where = f"faults[{i}]"
+        if not isinstance(f, Mapping):
+            raise ValueError(f"option '{where}': need a table with 'kind', got {f!r}")
+        kind = f.get("kind")
+        if kind not in FAULT_KINDS:
+            raise ValueError(f"option '{where}.kind' = {kind!r}: use one of {tuple(FAULT_KINDS)}")
+        required, defaults = FAULT_KINDS[kind]
+        allowed = ("kind",) + required + tuple(defaults)
+        bad = sorted(set(f) - set(allowed))
+        if bad:
+            raise ValueError(f"option '{where}' ({kind}): unknown key(s) {bad}; valid: {list(allowed)}")
+        missing = [k for k in required if k not in f]
+        if missing:
+            raise ValueError(f"option '{where}' ({kind}): missing key(s) {missing}")
+        g: dict[str, Any] = {"kind": kind, **defaults, **{k: v for k, v in f.items() if k != "kind"}}
+        g["time"] = _scalar(f"{where}.time", g["time"], nonneg=True)
+        if kind == "contact_break":
+            c = g["contact"]
+            if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 1 <= c <= robot.n_contacts:
+                raise ValueError(f"option '{where}.contact' = {c!r}: need a contact number 1..{robot.n_contacts} "
+                                 f"(the URDF's contact order: {[con.name for con in robot.contacts]})")
+            g["contact"] = int(c)
+        elif kind == "sensor_dropout":
+            g["duration"] = _scalar(f"{where}.duration", g["duration"], positive=True)
+        else:
+            g["scale"] = _scalar(f"{where}.scale", g["scale"], positive=True)
+            eff = np.array([j.effort for j in robot.joints], dtype=float)
+            if not np.any(np.isfinite(eff)):
+                raise ValueError(f"option '{where}' (torque_saturation): robot {robot.name!r} has no "
+                                 "<limit effort=...> in its URDF")
+            if any(h["kind"] == kind for h in out):
+                raise ValueError(f"option '{where}': only one torque_saturation fault is allowed")
+        out.append(g)
+    return out

@@ -95,8 +95,12 @@ class Plant:
         self._clock = [0.0, None, 0]  # [anchor time, repeated dt, count]
         self._version = 0  # bumped whenever the state changes (cache key of the contact outputs)
         self._cache = None
+        faults = opts.faults
         self.sensors = SensorModel({"q": self.nq, "qd": self.nq, "f": self.nx}, opts.noise, opts.bias,
-                                   opts.filter_time_constant, opts.seed)
+                                   opts.filter_time_constant, opts.seed,
+                                   dropouts=[(f["time"], f["time"] + f["duration"]) for f in faults
+                                             if f["kind"] == "sensor_dropout"])
+        self._init_faults(faults)
         self._init_solver()
 
     # ------------------------------------------------------------------ build
@@ -267,6 +271,94 @@ class Plant:
         if not ok:
             raise PlantError(0.0, f"solver initialization failed: {solver.GetErrorString()}")
 
+    # ------------------------------------------------------------------ faults
+    def _init_faults(self, faults: list[dict[str, Any]]) -> None:
+        """Schedule the ``faults`` option (parsed by :func:`plant_exudyn.options.parse_faults`)."""
+        if any(f["kind"] == "contact_break" for f in faults) and not self._has_object:
+            raise ValueError("option 'faults': a contact_break needs the object (object = 'none' has no contacts)")
+        self._pending = sorted((dict(f) for f in faults if f["kind"] == "contact_break"), key=lambda f: f["time"])
+        self._broken: set[int] = set()
+        self._dropped: set[int] = set()
+        self.fault_events: list[dict[str, Any]] = []
+        sat = [f for f in faults if f["kind"] == "torque_saturation"]
+        self._tau_limit = None
+        self._sat_time = 0.0
+        if sat:
+            eff = np.array([j.effort for j in self.robot.joints], dtype=float)  # URDF <limit effort=...>
+            self._tau_limit = sat[0]["scale"] * eff  # inf where the URDF gives no limit
+            self._sat_time = sat[0]["time"]
+        self._n_steps = 0
+        self._sat_steps = 0
+        self._sat_joint_steps = np.zeros(self.nq, dtype=int)
+
+    def _log_fault(self, kind: str, t: float, **info: Any) -> None:
+        self.fault_events.append({"kind": kind, "time": float(t), **info})
+
+    def _saturate(self, tau: np.ndarray, t: float) -> np.ndarray:
+        lim = self._tau_limit
+        over = np.abs(tau) > lim
+        if not over.any():
+            return tau
+        if self._sat_steps == 0:
+            self._log_fault("torque_saturation", t, joints=[self.robot.joints[i].name for i in np.flatnonzero(over)])
+        self._sat_steps += 1
+        self._sat_joint_steps += over
+        return np.clip(tau, -lim, lim)
+
+    def _set_contact(self, i: int, on: bool) -> None:
+        o, mbs = self.options, self._mbs
+        cs = self._contacts[i][0]
+        s = 1.0 if on else 0.0
+        if self.robot.contact_rows == 6:
+            mbs.SetObjectParameter(cs, "stiffness", s * np.diag([o.contact_stiffness] * 3 + [o.contact_rot_stiffness] * 3))
+            mbs.SetObjectParameter(cs, "damping", s * np.diag([o.contact_damping] * 3 + [o.contact_rot_damping] * 3))
+        else:
+            mbs.SetObjectParameter(cs, "stiffness", [s * o.contact_stiffness] * 3)
+            mbs.SetObjectParameter(cs, "damping", [s * o.contact_damping] * 3)
+
+    def _break_contact(self, fault: dict[str, Any], t: float) -> None:
+        i = fault["contact"] - 1
+        self._set_contact(i, False)
+        self._broken.add(i)
+        self._version += 1
+        self._log_fault("contact_break", t, contact=fault["contact"], name=self.robot.contacts[i].name,
+                        scheduled=fault["time"])
+
+    def _fault_state(self) -> dict[str, Any]:
+        return {"pending": [dict(f) for f in self._pending], "broken": sorted(self._broken),
+                "dropped": sorted(self._dropped), "events": [dict(e) for e in self.fault_events],
+                "counts": (self._n_steps, self._sat_steps, self._sat_joint_steps.copy())}
+
+    def _set_fault_state(self, st: dict[str, Any]) -> None:
+        broken = set(st["broken"])
+        for i in self._broken ^ broken:
+            self._set_contact(i, i not in broken)
+        self._broken = broken
+        self._pending = [dict(f) for f in st["pending"]]
+        self._dropped = set(st["dropped"])
+        self.fault_events = [dict(e) for e in st["events"]]
+        n, ns, nj = st["counts"]
+        self._n_steps, self._sat_steps, self._sat_joint_steps = int(n), int(ns), np.array(nj, dtype=int)
+
+    def fault_report(self) -> dict[str, Any]:
+        """What the ``faults`` option did so far (the master copies it into ``summary.json``).
+
+        Returns
+        -------
+        dict
+            ``faults``: the applied faults in time order, each ``{"kind", "time", ...}``
+            (``contact_break``: the internal-step time at which stiffness and damping went to 0,
+            ``contact`` 1-based and its URDF ``name``; ``sensor_dropout``: the first blanked
+            sample; ``torque_saturation``: the first clipped step and its joints);
+            ``saturated_fraction``: share of the macro steps in which at least one joint torque
+            was clipped to its URDF effort limit (None without a torque_saturation fault);
+            ``saturated_steps_per_joint``: the same count per joint (None without one).
+        """
+        sat = self._tau_limit is not None
+        return {"faults": sorted((dict(e) for e in self.fault_events), key=lambda e: e["time"]),
+                "saturated_fraction": (self._sat_steps / self._n_steps if self._n_steps else 0.0) if sat else None,
+                "saturated_steps_per_joint": self._sat_joint_steps.tolist() if sat else None}
+
     # ------------------------------------------------------------------ API
     @property
     def time(self) -> float:
@@ -308,14 +400,20 @@ class Plant:
         nsub = max(1, int(math.ceil(dt / h - 1e-9)))
         hs = dt / nsub
         mbs, solver, it = self._mbs, self._solver, self._solver.it
+        t0 = self._t
+        self._n_steps += 1
+        if self._tau_limit is not None and t0 >= self._sat_time - 1e-9:
+            tau = self._saturate(tau, t0)
+        breaks = bool(self._pending) and self._pending[0]["time"] < t0 + dt - 1e-9
         if not np.array_equal(tau, self._tau):
             mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
             self._tau = tau.copy()
         dist = self.options.disturbance if self._has_object else None
-        t0 = self._t
         self._version += 1
-        chunks = [(t0 + i * hs, hs, 1) for i in range(nsub)] if dist is not None else [(t0, dt, nsub)]
+        chunks = [(t0 + i * hs, hs, 1) for i in range(nsub)] if dist is not None or breaks else [(t0, dt, nsub)]
         for (ts, span, ns) in chunks:
+            while breaks and self._pending and self._pending[0]["time"] <= ts + 1e-9:
+                self._break_contact(self._pending.pop(0), ts)
             if dist is not None:
                 w = dist(ts)
                 mbs.SetLoadParameter(self._load_f, "loadVector", w[:3])
@@ -346,8 +444,9 @@ class Plant:
         if np.max(np.abs(v)) > 1e4:
             raise PlantError(self._t, f"velocity {np.max(np.abs(v)):.3g} exceeds 1e4 (the integration diverged)")
         if self._has_object:
-            dmax = max(np.linalg.norm(mbs.GetMarkerOutput(m1, self._OV.Position) - mbs.GetMarkerOutput(m0, self._OV.Position))
-                       for _, m0, m1 in self._contacts)
+            # a broken contact no longer holds the object: the master's drift check watches a fall
+            dmax = max((np.linalg.norm(mbs.GetMarkerOutput(m1, self._OV.Position) - mbs.GetMarkerOutput(m0, self._OV.Position))
+                        for i, (_, m0, m1) in enumerate(self._contacts) if i not in self._broken), default=0.0)
             if dmax > 0.5:
                 raise PlantError(self._t, f"contact deflection {dmax:.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
         if self.sensors.active:
@@ -413,6 +512,12 @@ class Plant:
         f, dx, dv = (a.copy() for a in self._contact_data())
         true = {"q": x[: self.nq], "qd": v[: self.nq], "f": f}
         meas = self.sensors.apply(true) if self.sensors.active else {k: np.array(val) for k, val in true.items()}
+        if self.sensors.dropouts:
+            w = self.sensors.drop(meas, self._t)
+            if w is not None and w not in self._dropped:
+                self._dropped.add(w)
+                a, b = self.sensors.dropouts[w]
+                self._log_fault("sensor_dropout", self._t, start=a, duration=round(b - a, 12), channel="f")
         if self._has_object:
             nd = self._obj_node
             pos = np.array(mbs.GetNodeOutput(nd, OV.Position))
@@ -461,7 +566,7 @@ class Plant:
         st = self._mbs.systemData.GetSystemState()
         return {"time": self._t, "clock": list(self._clock), "system": [np.array(a, dtype=float) for a in st],
                 "tau": self._tau.copy(),
-                "sensors": self.sensors.get_state(), "nq": self.nq}
+                "sensors": self.sensors.get_state(), "nq": self.nq, "faults": self._fault_state()}
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore a state from :meth:`get_state` of this plant (or one built identically)."""
@@ -480,6 +585,8 @@ class Plant:
         self._tau = np.array(tau, dtype=float)
         self._mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
         self.sensors.set_state(state["sensors"])
+        if "faults" in state:
+            self._set_fault_state(state["faults"])
         if self.options.solver == "generalized_alpha":
             self._restart()
 
@@ -538,6 +645,8 @@ class Plant:
             r = self.robot.contact_rows
             dx = m["contact_deflection"]
             for i in range(self.robot.n_contacts):
+                if i in self._broken:
+                    continue
                 a = i * r
                 E += 0.5 * o.contact_stiffness * dx[a:a + 3] @ dx[a:a + 3]
                 if r == 6:

@@ -5,6 +5,11 @@ seeded ``numpy.random.Generator``; then, if a time constant ``T > 0`` is set, th
 ``y_k = y_{k-1} + a (y_raw - y_{k-1})`` with ``a = 1 - exp(-dt / T)`` is updated once per macro
 step (``dt`` the macro step); the filter starts at the first raw sample.  Noise is drawn once per
 macro step, so ``measure()`` called twice in a row returns the same value.
+
+Sensor dropouts (the plant option ``faults``, kind ``sensor_dropout``): during
+``[time, time + duration)`` the measured wrench ``f`` is NaN (every row, every contact); the
+true state and the other channels are unaffected.  What a controller sees then is the master's
+decision (``docs/scenarios.md``).
 """
 from __future__ import annotations
 
@@ -29,8 +34,10 @@ class SensorModel:
     """Noise, bias and low-pass filter on the measured channels."""
 
     def __init__(self, sizes: Mapping[str, int], noise: Mapping | None, bias: Mapping | None,
-                 filter_time_constant: Mapping | None, seed) -> None:
+                 filter_time_constant: Mapping | None, seed, dropouts=()) -> None:
         self.sizes = dict(sizes)
+        #: ``[(t_start, t_stop), ...]`` windows in which the measured ``f`` is NaN (see :meth:`drop`)
+        self.dropouts = [(float(a), float(b)) for a, b in dropouts]
         self.std, self.bias, self.T = {}, {}, {}
         for opt, src, dst in (("noise", noise, self.std), ("bias", bias, self.bias),
                               ("filter_time_constant", filter_time_constant, self.T)):
@@ -73,6 +80,24 @@ class SensorModel:
         for k in CHANNELS:
             out[k] = self.state[k].copy() if k in self.state else np.array(true[k], dtype=float)
         return out
+
+    def drop(self, meas: dict[str, np.ndarray], t: float) -> int | None:
+        """Blank ``meas["f"]`` (in place, to NaN) if ``t`` lies in a dropout window.
+
+        A window ``(a, b)`` covers ``a <= t < b`` with a 1e-9 s tolerance on both ends, so
+        the macro-step times ``t_k = k H`` inside it are covered exactly once whatever the
+        rounding (a 10 ms dropout at H = 0.5 ms blanks 20 samples).
+
+        Returns
+        -------
+        int or None
+            the index of the window that blanked ``f``, or None.
+        """
+        for i, (a, b) in enumerate(self.dropouts):
+            if a - 1e-9 <= t < b - 1e-9:
+                meas["f"] = np.full_like(np.asarray(meas["f"], dtype=float), np.nan)
+                return i
+        return None
 
     def get_state(self) -> dict:
         return {"rng": copy.deepcopy(self.rng.bit_generator.state), "state": {k: v.copy() for k, v in self.state.items()}}
