@@ -101,6 +101,21 @@ class _Failure(Exception):
     pass
 
 
+def _hold_dropout(u: np.ndarray, s_f: slice, last: np.ndarray | None) -> bool:
+    """Sensor dropout policy (docs/scenarios.md): put the last valid wrench in place of NaN rows of ``f``.
+
+    Returns True if ``u`` is finite afterwards (only ``f`` was missing), False otherwise (the run stops).
+    """
+    if last is None:
+        return False
+    f = u[s_f]
+    bad = ~np.isfinite(f)
+    if not bad.any():
+        return False
+    f[bad] = last[bad]
+    return math.isfinite(float(u.sum()))
+
+
 class CoSimulation:
     """One co-simulation run of a validated :class:`~cosim.scenario.Scenario`.
 
@@ -143,6 +158,8 @@ class CoSimulation:
             raise ScenarioError(f"{sc.source}: 'plant.disturbance' is set by the master: declare it as "
                                 "[disturbances.object_wrench] profiles instead")
         opts = dict(sc.plant)
+        if sc.faults:
+            opts["faults"] = [dict(f) for f in sc.faults]
         if disturbance is not None:
             opts["disturbance"] = disturbance
         try:
@@ -219,11 +236,13 @@ class CoSimulation:
         sl_w = ch["object_wrench"].sl if dist is not None else None
         s_tau = tb.output_slice["tau"]
         s_qd = tb.input_slice["qd"]
+        s_f = tb.input_slice["f"]
+        f_last = np.zeros(s_f.stop - s_f.start) if any(f["kind"] == "sensor_dropout" for f in sc.faults) else None
         ref_slices = [(refs[c.target], tb.input_slice[c.target]) for c in MASTER_TO_FMU]
         ref_varying = [(sig, s) for sig, s in ref_slices if not sig.constant]
 
         t0 = float(plant.time)
-        state = {"t": t0, "k": 0, "failure": None}
+        state = {"t": t0, "k": 0, "failure": None, "dropout_steps": 0}
         max_drift = max_rot = 0.0
         max_qd = 0.0
         wall0 = _time.perf_counter()
@@ -252,7 +271,11 @@ class CoSimulation:
                 # divergence checks on the measurement
                 qdm = float(np.max(np.abs(u[s_qd])))
                 if not math.isfinite(float(u.sum())):
-                    raise _Failure("non-finite plant measurement (q, qd or f)")
+                    if not _hold_dropout(u, s_f, f_last):
+                        raise _Failure("non-finite plant measurement (q, qd or f)")
+                    state["dropout_steps"] += 1
+                if f_last is not None:
+                    f_last[:] = u[s_f]
                 if qdm > qd_max:
                     raise _Failure(f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s")
                 max_qd = max(max_qd, qdm)
@@ -320,6 +343,8 @@ class CoSimulation:
             except Exception:
                 pass
         fmu.close()
+        if sc.faults:
+            state["fault_report"] = plant.fault_report()
         summary = self._summary(rec, state, wall, max_drift, max_rot, max_qd, p0 if m is not None else None, R0 if m is not None else None)
         return Result(summary, rec, sc)
 
@@ -349,6 +374,7 @@ class CoSimulation:
             "grasp": sc.grasp,
             "status": "ok" if state["failure"] is None else "failed",
             "failure": state["failure"],
+            "failure_time": None if state["failure"] is None else float(state["t"]),
             "t_end": sc.t_end,
             "t_reached": t_reached,
             "macro_step": sc.macro_step,
@@ -358,6 +384,12 @@ class CoSimulation:
             "wall_time_s": wall,
             "realtime_factor": (t_reached - (t[0] if rec.n else 0.0)) / wall if wall > 0 else None,
         }
+        if sc.faults:
+            report = state.get("fault_report") or {}
+            s["faults"] = report.get("faults", [])
+            s["saturated_fraction"] = report.get("saturated_fraction")
+            s["saturated_steps_per_joint"] = report.get("saturated_steps_per_joint")
+            s["sensor_dropout_steps"] = state["dropout_steps"]
         if rec.n == 0:
             return s
         q = rec.get("q")[-1]

@@ -12,6 +12,8 @@ Top level::
     [controller]   FMU parameters by their FMI base name (fmu_controller/variables.py)
     [references.<signal>]     time profile(s) for q_ref, y_ref, F_ref, f_int_ref (cosim.profiles)
     [disturbances.<signal>]   time profile(s) for object_wrench (force, moment on the object COM)
+    [[faults]]     injected faults: contact_break, sensor_dropout, torque_saturation
+                   (passed to the plant's ``faults`` option, plant_exudyn.options.parse_faults)
 
 A signal takes one profile table or an array of tables (``[[references.q_ref]]``).
 """
@@ -61,7 +63,8 @@ REFERENCE_SIGNALS = {"q_ref": "nq", "y_ref": 6, "F_ref": 6, "f_int_ref": "npairs
 #: Disturbance signals (plant inputs).
 DISTURBANCE_SIGNALS = {"object_wrench": 6}
 
-TOP_KEYS = ("name", "description", "robot", "grasp", "simulation", "plant", "controller", "references", "disturbances")
+TOP_KEYS = ("name", "description", "robot", "grasp", "simulation", "plant", "controller", "references", "disturbances",
+            "faults")
 
 
 class ScenarioError(ValueError):
@@ -74,7 +77,8 @@ class Scenario:
 
     ``controller`` maps FMU parameter names to flat value lists (already converted to the
     FMU's types: enums to integers, matrices row-major); ``references`` and ``disturbances``
-    map signal names to parsed :class:`~cosim.profiles.Profile` lists.
+    map signal names to parsed :class:`~cosim.profiles.Profile` lists; ``faults`` is the
+    validated ``[[faults]]`` list (complete dicts, defaults filled in).
     """
 
     name: str
@@ -88,6 +92,7 @@ class Scenario:
     references: dict[str, list[Profile]]
     disturbances: dict[str, list[Profile]]
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
+    faults: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def t_end(self) -> float:
@@ -296,6 +301,17 @@ def _validate_signals(tab: Any, section: str, signals: dict, sizes: dict, where:
     return out
 
 
+def _validate_faults(tab: Any, robot: Any, where: str) -> list[dict[str, Any]]:
+    from plant_exudyn.options import parse_faults
+
+    if not isinstance(tab, list):
+        raise ScenarioError(f"{where}: 'faults' must be an array of tables ([[faults]] with kind = ...)")
+    try:
+        return parse_faults(robot, tab)
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {str(exc).replace('option ', '', 1)}") from None
+
+
 def validate(raw: dict[str, Any], source: str) -> Scenario:
     """Validate a raw scenario dictionary (from TOML) into a :class:`Scenario`."""
     from fmu_controller.robot import load_robot
@@ -322,11 +338,14 @@ def validate(raw: dict[str, Any], source: str) -> Scenario:
     plant = raw.get("plant", {})
     if not isinstance(plant, dict):
         raise ScenarioError(f"{where}: 'plant' must be a table of plant options")
+    if "faults" in plant:
+        raise ScenarioError(f"{where}: 'plant.faults' is set by the master: declare the faults as [[faults]] tables")
     controller = _validate_controller(raw.get("controller", {}), robot, where)
     sizes = _robot_sizes(robot)
     refs = _validate_signals(raw.get("references", {}), "references", REFERENCE_SIGNALS, sizes, where)
     dist = _validate_signals(raw.get("disturbances", {}), "disturbances", DISTURBANCE_SIGNALS, sizes, where)
-    return Scenario(name, desc, source, robot_name, grasp, sim, dict(plant), controller, refs, dist, raw)
+    faults = _validate_faults(raw.get("faults", []), robot, where)
+    return Scenario(name, desc, source, robot_name, grasp, sim, dict(plant), controller, refs, dist, raw, faults)
 
 
 def load_scenario(scenario: str | Path | Mapping[str, Any] | Scenario, overrides: Mapping[str, Any] | None = None) -> Scenario:

@@ -221,6 +221,9 @@ def parse_faults(robot: RobotModel, faults: Any) -> list[dict[str, Any]]:
                                  f"(the URDF's contact order: {[con.name for con in robot.contacts]})")
             g["contact"] = int(c)
         elif kind == "sensor_dropout":
+            if g["time"] <= 0:
+                raise ValueError(f"option '{where}.time' must be > 0: the measurement at t = 0 initializes the "
+                                 "controller, so there is no earlier valid wrench to hold")
             g["duration"] = _scalar(f"{where}.duration", g["duration"], positive=True)
         else:
             g["scale"] = _scalar(f"{where}.scale", g["scale"], positive=True)
