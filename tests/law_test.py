@@ -12,7 +12,6 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from clib import core_library, ptr
-from fmu_controller.robot import robot_urdf_path
 
 INT_P = ctypes.POINTER(ctypes.c_int)
 
@@ -21,17 +20,8 @@ MASKS = {1: [1] * 6, 2: [1, 1, 1, 0, 0, 0], 3: [0, 0, 0, 1, 1, 1]}
 CUSTOM = ([1, 0, 1, 0, 0, 1], [0, 0, 1, 0, 0, 0], [1, 1, 1, 1, 1, 0], [0, 1, 0, 1, 1, 1])
 
 
-def _robot_available(robot: str) -> bool:
-    try:
-        return robot_urdf_path(robot).is_file()
-    except Exception:  # noqa: BLE001 - any failure to locate means "not shipped yet"
-        return False
-
-
 def _lib(robot: str) -> ctypes.CDLL:
-    if not _robot_available(robot):
-        pytest.skip(f"{robot}.urdf not available")
-    lib = core_library(robot)
+    lib = core_library(robot)  # the robots ship with the package: a missing URDF is an error
     lib.law_sigma_inv.restype = ctypes.c_double
     lib.law_sigma_inv.argtypes = [ctypes.c_double] * 4
     return lib

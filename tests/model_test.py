@@ -14,7 +14,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from clib import core_library
-from fmu_controller.robot import documented_q0, load_robot, robot_urdf_path
+from fmu_controller.robot import documented_q0, load_robot
 from fmu_controller.variables import VARIABLES
 
 MODEL_OK, MODEL_ERROR = 0, 3
@@ -76,27 +76,20 @@ class Instance:
 
 # ---- robots, start poses, Pinocchio plant -------------------------------------------------------
 
-def _available(robot: str) -> bool:
-    try:
-        return robot_urdf_path(robot).is_file()
-    except Exception:  # noqa: BLE001
-        return False
-
-
 def start_pose(robot: str) -> np.ndarray:
     """The start pose documented in the robot's URDF (the paper's pose for the two arms)."""
     return documented_q0(load_robot(robot))
 
 
-ROBOTS = [pytest.param(r, marks=pytest.mark.skipif(not _available(r), reason=f"{r}.urdf missing"))
-          for r in ("two_arm_humanoid", "three_finger_hand")]
+ROBOTS = ["two_arm_humanoid", "three_finger_hand"]  # shipped: a missing URDF fails, it is not skipped
 
 
 class Plant:
     """Pinocchio model of the same URDF: the independent oracle for M, c, J, J_dot q_dot."""
 
     def __init__(self, robot: str):
-        pin = pytest.importorskip("pinocchio")
+        import pinocchio as pin
+
         self.pin = pin
         self.rm = load_robot(robot)
         self.model = pin.buildModelFromUrdf(str(self.rm.urdf_path))

@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pin = pytest.importorskip("pinocchio")
+import pinocchio as pin
 
-from fmu_controller.robot import load_robot  # noqa: E402
-from plant_exudyn import PlantError, build_plant  # noqa: E402
-from plant_exudyn.tree import contact_frames  # noqa: E402
+from fmu_controller.robot import load_robot
+from plant_exudyn import PlantError, build_plant
+from plant_exudyn.tree import contact_frames
 
 ROBOT = load_robot("two_arm_humanoid")
 

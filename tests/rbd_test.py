@@ -15,7 +15,7 @@ import pytest
 from clib import core_library, ptr
 from fmu_controller.robot import load_robot
 
-pin = pytest.importorskip("pinocchio")
+import pinocchio as pin
 
 ROBOTS = ("two_arm_humanoid", "three_finger_hand", "general_tree")
 

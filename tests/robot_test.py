@@ -9,11 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from fmu_controller.robot import SHIPPED_ROBOTS, load_robot, robot_urdf_path, rpy_to_matrix
-
-pin = pytest.importorskip("pinocchio")
 
 
 # ---- shipped robots -----------------------------------------------------------------------

@@ -38,11 +38,9 @@ import re
 import shutil
 import sys
 
+import libcosimpy  # noqa: F401 - a hard test requirement (pyproject [test]): missing it fails, never skips
 import numpy as np
 import pytest
-
-pytest.importorskip("libcosimpy")
-
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
