@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -38,8 +39,12 @@ def test_cli_divergence_exits_nonzero_and_keeps_results(tmp_path):
     assert s["status"] == "failed" and s["failure"] in r.stderr
     assert 0 < s["t_reached"] < 10
     data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
-    assert data[-1, 0] == s["t_reached"] and data.shape[0] >= 2
+    assert data[-1, 0] == s["t_reached"] and data.shape[0] >= 3
     assert (tmp_path / "joint_angles.png").is_file()
+    # diverges = grows: |qd| rises by a factor > 2 per recorded step up to beyond qd_max (20 rad/s)
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
+    qd = np.abs(data[:, [i for i, h in enumerate(header) if re.fullmatch(r"qd\d+", h.split(" ")[0])]]).max(axis=1)
+    assert qd[-1] > 20.0 and np.all(qd[-2:] > 2.0 * qd[-3:-1])
 
 
 def test_cli_interrupt_keeps_results(tmp_path):

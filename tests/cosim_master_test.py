@@ -175,6 +175,9 @@ def test_divergence_stops_with_time_and_cause_and_keeps_results(tmp_path):
     assert on_disk["status"] == "failed" and on_disk["failure"] == s["failure"]
     data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1)
     assert data[-1, 0] == pytest.approx(t_fail) and len(data) >= 2
+    # unstable = growing: the joint amplitude rises record by record once the step reference is active
+    amp = np.abs(res["q"]).max(axis=1)
+    assert amp[-1] > 10.0 and np.all(np.diff(amp[amp > 0]) > 0) and amp[-1] > 4.0 * amp[-2]
 
 
 def test_summary_and_files(tmp_path):

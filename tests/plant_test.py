@@ -308,10 +308,15 @@ def test_step_size_beyond_rk4_limit_is_rejected():
 
 
 def test_divergence_raises_plant_error():
+    # RK4 at 5 ms is beyond its stability limit (|lambda| h >> 2.8): the velocity must grow, then stop the plant
     p = build_plant("two_arm_humanoid", "two_hand", step_size=5e-3, check_step_size=False)
-    with pytest.raises(PlantError, match=r"t = .*s:"):
+    qd = []
+    with pytest.raises(PlantError, match=r"t = .*s:.*velocity (\S+) exceeds 1e4") as err:
         for _ in range(2000):
             p.step(np.full(14, 50.0), 5e-3)
+            qd.append(float(np.max(np.abs(p.measure()["qd"]))))
+    v_fail = float(err.value.cause.split("velocity ")[1].split(" ")[0])
+    assert qd and v_fail > 1e4 and v_fail > 100.0 * max(qd)  # growth by orders of magnitude, not any failure
     assert issubclass(PlantError, RuntimeError)
 
 
