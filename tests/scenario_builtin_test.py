@@ -19,6 +19,11 @@ import pytest
 from cosim import run_scenario
 
 
+def stated(x, value, decimals):
+    """``x`` rounds to the figure printed in docs/cosim.md (``decimals`` digits after the point)."""
+    assert abs(float(x) - value) <= 0.5 * 10.0 ** -decimals + 1e-9, f"{x} is not {value} as printed"
+
+
 def force_error(res, t0, t1=np.inf):
     sel = (res.time >= t0) & (res.time < t1)
     return float(np.max(np.abs(res["f_int"][sel] - res["f_int_ref"][sel])))
@@ -72,6 +77,27 @@ def test_object_push_matches_impedance_model():
     assert (y[-1] - y0) == pytest.approx(F / k, rel=0.1)
     assert np.max(y[sel] - y0) == pytest.approx(np.max(ya), rel=0.1)  # overshoot of the underdamped mode
     assert res.summary["internal_force_max_error_after_2s_N"] < 0.5
+    # the figures docs/cosim.md states for this run ("Object push"), at their printed precision
+    s = res.summary
+    stated(1e3 * np.max(np.abs(err)), 0.55, 2)
+    assert np.max(np.abs(err)) <= 0.011 * F / k  # "within 1.1 % of the 50 mm static displacement"
+    stated(1e3 * s["object_position_max_drift_m"], 53.6, 1)
+    stated(s["object_rotation_change_deg"], 6.3, 1)
+    stated(s["internal_force_final_N"], 20.000, 3)
+    stated(1e3 * (y[-1] - y0), 50.3, 1)
+    ip, ia = np.argmax(y[sel]), np.argmax(ya[sel])
+    stated(1e3 * (y[sel][ip] - y0), 54.9, 1)
+    stated(t[sel][ip], 1.484, 3)
+    stated(1e3 * ya[sel][ia], 54.4, 1)
+    stated(t[sel][ia], 1.486, 3)
+    # least-squares fit of m y'' + b y' + k dy = F on the 2 ms record after the step (np.gradient twice)
+    yd = np.gradient(y, t)
+    ydd = np.gradient(yd, t)
+    after = t > 1.0
+    fit, *_ = np.linalg.lstsq(np.column_stack([ydd[after], yd[after], (y - y0)[after]]), np.full(after.sum(), F), rcond=None)
+    stated(fit[0], 2.97, 2)
+    stated(fit[1], 29.6, 1)
+    stated(fit[2], 198.7, 1)
 
 
 def test_flexible_squeeze_follows_force_step():
