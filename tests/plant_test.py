@@ -302,6 +302,11 @@ def test_bad_robot_grasp_and_inputs():
     assert p.time == 0.0  # nothing advanced
 
 
+def test_automatic_step_at_the_paper_pose():
+    # docs/plant.md / docs/cosim.md: the automatic internal step is 0.25 ms at the paper pose
+    assert build_plant("two_arm_humanoid", "two_hand").step_size == 0.00025
+
+
 def test_step_size_beyond_rk4_limit_is_rejected():
     with pytest.raises(ValueError, match="step_size"):
         build_plant("two_arm_humanoid", "two_hand", step_size=2e-3)
