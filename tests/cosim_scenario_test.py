@@ -152,3 +152,29 @@ def test_profile_base_rebinding():
 def test_profile_errors(table):
     with pytest.raises(ProfileError, match="here"):
         parse_profile(table, 1, "here")
+
+
+def test_docs_builtin_table_matches_the_files():
+    """docs/scenarios.md "Built-in scenarios": every built-in listed with its duration and macro step."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
+    table = text.split("## Built-in scenarios", 1)[1].split("\n\n", 2)[1]
+    rows = dict(re.findall(r"^\| `([a-z0-9-]+)` \| ([^|]+?) \|", table, flags=re.M))
+    assert set(rows) == set(BUILTINS)
+    for name, cell in rows.items():
+        m = re.fullmatch(r"([\d.]+) s, ([\d.]+) ms", cell.strip())
+        assert m, f"{name}: {cell!r}"
+        sc = load_scenario(name)
+        assert (sc.t_end, sc.macro_step) == (float(m.group(1)), float(m.group(2)) * 1e-3), name
+    # "Notes on the choices": three-finger contact parameters, object mass and light-finger gains
+    for name in ("three-finger-position-only", "three-finger-orientation-only"):
+        sc = load_scenario(name)
+        assert sc.controller["object_mass"] == [0.15], name
+        assert sc.controller["Mj_mode"] == [1] and set(sc.controller["Mj_diag"]) == {1e-4}, name
+    from fmu_controller.robot import load_robot
+    from plant_exudyn.options import parse_options
+
+    o = parse_options(load_robot("three_finger_hand"), "three_finger", {})  # "k = 2e3 N/m, d = 10 N s/m"
+    assert (o.contact_stiffness, o.contact_damping, o.object_mass) == (2e3, 10.0, 0.15)
