@@ -125,3 +125,13 @@ def test_three_finger_orientation_only():
     assert s["object_rotation_max_deg"] < 0.5
     assert 1e-3 < s["object_position_max_drift_m"] < 2e-2  # the joint impedance moves the free position
     assert force_error(res, 1.0) < 0.1
+
+
+def test_erratum_roots_of_the_object_impedance():
+    """docs/architecture.md "Erratum": 3 s^2 + 30 s + 200 = 0 has -5 +- 6.455j, |s| = 8.165 rad/s, zeta = 0.612."""
+    r = np.roots([3.0, 30.0, 200.0])
+    s = r[np.argmax(r.imag)]
+    stated(s.real, -5.0, 3)
+    stated(s.imag, 6.455, 3)
+    stated(abs(s), 8.165, 3)
+    stated(-s.real / abs(s), 0.612, 3)
