@@ -122,7 +122,7 @@ def test_three_finger_hand_holds_sphere():
     assert p.nx == 9 and p.nq == 12
     np.testing.assert_allclose(p.q0, [0, -0.25, 0.45, 0.5485] * 3, atol=1e-12)  # documented in the URDF
     m0 = p.measure()
-    np.testing.assert_allclose(m0["object_position"], [0.0, 0.0, 0.104729], atol=2e-6)
+    np.testing.assert_allclose(m0["object_position"], [0.0, 0.0, 0.104729], atol=5e-7)  # as printed (docs/plant.md)
     np.testing.assert_allclose(m0["f"], 0.0, atol=1e-12)
     m = _settle(p, 3000)
     f = m["f"].reshape(3, 3)
