@@ -178,3 +178,15 @@ def test_docs_builtin_table_matches_the_files():
 
     o = parse_options(load_robot("three_finger_hand"), "three_finger", {})  # "k = 2e3 N/m, d = 10 N s/m"
     assert (o.contact_stiffness, o.contact_damping, o.object_mass) == (2e3, 10.0, 0.15)
+
+
+def test_docs_layout_example_is_a_valid_scenario():
+    """The annotated example of docs/scenarios.md "Layout" loads (faults included)."""
+    import tomllib
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text()
+    block = text.split("```toml", 1)[1].split("```", 1)[0]
+    sc = load_scenario(tomllib.loads(block))
+    assert sc.faults == [{"kind": "contact_break", "time": 1.0, "contact": 2}]
+    assert sc.t_end == 20.0 and sc.plant["object"] == "flexible"
