@@ -15,6 +15,10 @@ Model
 * Disturbance: a ``LoadForceVector`` and a ``LoadTorqueVector`` at the object COM (world frame),
   updated at every internal step from the time profile.
 
+* Faults (option ``faults``, ``docs/plant.md``): contact breaks, wrench sensor dropouts and
+  torque saturation at the URDF effort limits, applied inside :meth:`Plant.step` and
+  :meth:`Plant.measure`; :meth:`Plant.fault_report` says what happened.
+
 Conventions of the measurement: see :meth:`Plant.measure` and ``docs/plant.md``.
 """
 from __future__ import annotations
@@ -379,7 +383,10 @@ class Plant:
         """Advance by ``dt`` with the joint torques ``tau`` held constant.
 
         The interval is split into ``ceil(dt / step_size)`` equal internal steps (equal to
-        ``dt / step_size`` when ``dt`` is a multiple of the internal step size).
+        ``dt / step_size`` when ``dt`` is a multiple of the internal step size).  Faults (option
+        ``faults``): from its time a ``torque_saturation`` clips ``tau`` to the URDF effort limits
+        (counted, see :meth:`fault_report`); a ``contact_break`` due inside the interval takes
+        effect at the first internal step at or after its time.
 
         Raises
         ------
