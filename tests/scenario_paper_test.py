@@ -207,8 +207,8 @@ def test_paper_residual_is_predicted_by_relation_24(paper_full):
     pred, rel = predicted_joint_error_deg(res, 20.0)
     static, _ = predicted_joint_error_deg(res, 20.0, creep=False)
     np.testing.assert_allclose(obs, pred, rtol=0, atol=RESIDUAL_ATOL_DEG)
-    stated(static[0], STATIC_PART_DEG[0], 2)
-    stated(static[1], STATIC_PART_DEG[1], 2)
+    # the static part as printed (2 decimals); both values in the message if it fails
+    np.testing.assert_allclose(static, STATIC_PART_DEG, rtol=0, atol=0.005 + 1e-9)
 
 
 @pytest.mark.slow
