@@ -19,7 +19,7 @@ Q1, Q9 = 0, 8  # indices of the commanded joints q1, q9
 
 #: docs/cosim.md "Residual joint error with Mj = M": the bound on |observed - predicted| and the static part
 RESIDUAL_ATOL_DEG = 1e-4
-STATIC_PART_DEG = (-1.09, -1.65)
+STATIC_PART_DEG = (-1.17, -1.12)
 
 
 def predicted_joint_error_deg(res, t, kj=600.0, bj=20.0, mj_identity=False, creep=True):
