@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pin = pytest.importorskip("pinocchio")
+import pinocchio as pin
 
-from robot_model.urdf import load_robot  # noqa: E402
-from plant_exudyn import PlantError, build_plant  # noqa: E402
-from plant_exudyn.tree import contact_frames  # noqa: E402
+from robot_model.urdf import load_robot
+from plant_exudyn import PlantError, build_plant
+from plant_exudyn.tree import contact_frames
 
 ROBOT = load_robot("two_arm_humanoid")
 
@@ -302,16 +302,26 @@ def test_bad_robot_grasp_and_inputs():
     assert p.time == 0.0  # nothing advanced
 
 
+def test_automatic_step_at_the_paper_pose():
+    # docs/plant.md / docs/cosim.md: the automatic internal step is 0.25 ms at the paper pose
+    assert build_plant("two_arm_humanoid", "two_hand").step_size == 0.00025
+
+
 def test_step_size_beyond_rk4_limit_is_rejected():
     with pytest.raises(ValueError, match="step_size"):
         build_plant("two_arm_humanoid", "two_hand", step_size=2e-3)
 
 
 def test_divergence_raises_plant_error():
+    # RK4 at 5 ms is beyond its stability limit (|lambda| h >> 2.8): the velocity must grow, then stop the plant
     p = build_plant("two_arm_humanoid", "two_hand", step_size=5e-3, check_step_size=False)
-    with pytest.raises(PlantError, match=r"t = .*s:"):
+    qd = []
+    with pytest.raises(PlantError, match=r"t = .*s:.*velocity (\S+) exceeds 1e4") as err:
         for _ in range(2000):
             p.step(np.full(14, 50.0), 5e-3)
+            qd.append(float(np.max(np.abs(p.measure()["qd"]))))
+    v_fail = float(err.value.cause.split("velocity ")[1].split(" ")[0])
+    assert qd and v_fail > 1e4 and v_fail > 100.0 * max(qd)  # growth by orders of magnitude, not any failure
     assert issubclass(PlantError, RuntimeError)
 
 

@@ -16,7 +16,7 @@ from clib import core_library, ptr
 from robot_model.so3 import rotation_vector
 from robot_model.urdf import load_robot
 
-pin = pytest.importorskip("pinocchio")
+import pinocchio as pin
 
 ROBOTS = ("two_arm_humanoid", "three_finger_hand", "general_tree")
 

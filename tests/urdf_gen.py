@@ -3,10 +3,10 @@
 A generated robot has ``n_contacts`` serial chains from one base link; chain ``k`` has
 ``joints[k]`` revolute joints (axes cycling through y, x, z with small tilts) and ends in a
 massless contact link on a fixed joint, named ``point_contact_<k>`` or ``rigid_contact_<k>``
-as :mod:`fmu_controller.robot` expects.  The chain roots sit on a circle of radius 0.1 m
+as :mod:`robot_model.urdf` expects.  The chain roots sit on a circle of radius 0.1 m
 around the base, pointing inwards and up, so the contacts surround a virtual object at the
 centre.  The start pose (all joints 0.1 rad) is documented in the URDF comment that
-:func:`fmu_controller.robot.documented_q0` reads.
+:func:`robot_model.urdf.documented_q0` reads.
 """
 from __future__ import annotations
 
