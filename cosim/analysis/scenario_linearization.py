@@ -10,10 +10,10 @@ import numpy as np
 
 from .controller_linearization import ControllerLinearization, FmuController, linearize_controller
 from .loops import LoopModel
-from .operating_point import operating_point
+from .operating_point import Settling, operating_point
 from .plant_linearization import PlantLinearization, linearize_plant
 
-__all__ = ['GROUPS', 'linearize_scenario', 'result_metadata']
+__all__ = ['GROUPS', 'linearize_scenario', 'result_metadata', 'unstable_modes']
 
 
 _SEL = {1: [1] * 6, 2: [1, 1, 1, 0, 0, 0], 3: [0, 0, 0, 1, 1, 1]}
@@ -75,11 +75,17 @@ def _group_overrides(sc: Any, plant: Any, params: tuple[str, tuple[str, ...]], r
 
 def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None, *, fmu: str | Path | None = None,
                        t_op: float = 0.0, plant_factory: Any = None, plant_kwargs: Mapping[str, Any] | None = None,
-                       label_modes: bool = False, rel: float = 0.05) -> tuple[LoopModel, Any]:
-    """Linearize plant and FMU of a scenario at its initial state (or at ``t_op``).
+                       label_modes: bool = False, rel: float = 0.05,
+                       settle: Settling | None = None) -> tuple[LoopModel, Any]:
+    """Linearize plant and FMU of a scenario at its initial state, at ``t_op``, or where it settles.
 
     Parameters
     ----------
+    t_op
+        Time of the operating point on the Gauss-Seidel run, s (ignored with ``settle``).
+    settle
+        Linearize where the co-simulation settles (:class:`~cosim.analysis.operating_point.Settling`);
+        ``loop.info["operating_point"]`` records how (``converged`` False: not settled within the budget).
     label_modes
         Also linearize with each parameter group of :data:`GROUPS` scaled by ``1 + rel``
         and label the modes by their sensitivity (:func:`cosim.analysis.modes.sensitivity_groups`);
@@ -89,7 +95,7 @@ def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None
     -------
     (LoopModel, Scenario)
     """
-    op = operating_point(scenario, overrides, fmu=fmu, t_op=t_op, plant_factory=plant_factory)
+    op = operating_point(scenario, overrides, fmu=fmu, t_op=t_op, plant_factory=plant_factory, settle=settle)
     sc = op.scenario
     try:
         ctrl = FmuController(op.fmu, op.inputs(), ["tau", "f_int", "y_est", "yd_est"])
@@ -103,7 +109,7 @@ def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None
         op.close()
     loop = LoopModel.connect(lp, lc, selection=[bool(v) for v in _selection(sc)],
                              contact_rows=int(op.table.robot.contact_rows))
-    loop.info.update(scenario=sc.name, t_op=op.t, fmi_version=sc.fmi_version)
+    loop.info.update(scenario=sc.name, t_op=op.t, fmi_version=sc.fmi_version, operating_point=op.info)
     if energy is not None:
         loop.info["energy"] = energy
     if label_modes:
@@ -114,15 +120,41 @@ def linearize_scenario(scenario: Any, overrides: Mapping[str, Any] | None = None
             grp = _group_overrides(sc, op.plant, params, rel)  # op.plant: the options actually used
             if not grp:
                 continue
-            perturbed[name], _ = linearize_scenario(scenario, {**dict(overrides or {}), **grp}, fmu=fmu, t_op=t_op,
+            perturbed[name], _ = linearize_scenario(scenario, {**dict(overrides or {}), **grp}, fmu=fmu, t_op=op.t,
                                                     plant_factory=plant_factory, plant_kwargs=plant_kwargs)
         sensitivity_groups(loop, perturbed, rel)
     return loop, sc
 
 
+def _note(op: dict[str, Any], t: float) -> str:
+    if "converged" in op:
+        return (f"settled operating point at t = {t:g} s" if op["converged"] else op["reason"])
+    if t == 0.0:
+        return ("linearized at the scenario's initial state, which is in general not an equilibrium "
+                "(contacts unstressed, references not met): omit --t-op to linearize where the run settles")
+    return "linearized on the Gauss-Seidel trajectory at t_op (--t-op)"
+
+
+def unstable_modes(modes_: list[dict[str, Any]], limit: float = 0.5) -> list[dict[str, Any]]:
+    """The modes of :func:`cosim.analysis.modes.modes` with ``Re s > limit`` (1/s): label and pole.
+
+    Parameters
+    ----------
+    modes_
+        Entries of :func:`~cosim.analysis.modes.modes` (continuous loop).
+    limit
+        Real-part threshold, 1/s.
+    """
+    return [{"label": e["label"], "s": e["s"], "wn_rad_s": e["wn_rad_s"]} for e in modes_ if e["s"][0] > limit]
+
+
 def result_metadata(loop: LoopModel, sc: Any) -> dict[str, Any]:
     """Scenario and operating-point information written into poles.json / stability.json."""
     xd = loop.plant.xdot0
+    op = dict(loop.info.get("operating_point") or {"method": "explicit t_op", "t": loop.info["t_op"]})
+    if xd is not None:
+        op["state_rate_at_linearization"] = {"max_abs_velocity": float(np.max(np.abs(xd[:xd.size // 2]))),
+                                             "max_abs_acceleration": float(np.max(np.abs(xd[xd.size // 2:])))}
     n2 = xd.size // 2 if xd is not None else 0
     return {
         "scenario": sc.name,
@@ -130,9 +162,8 @@ def result_metadata(loop: LoopModel, sc: Any) -> dict[str, Any]:
         "t_op_s": loop.info["t_op"],
         "fmi_version": sc.fmi_version,
         "operating_point_max_acceleration": None if xd is None else float(np.max(np.abs(xd[n2:]))),
-        "operating_point_note": ("linearized at the scenario's initial state, which is in general not an equilibrium "
-                                 "(contacts unstressed, references not met): use --t-op to linearize later in the run"
-                                 if loop.info["t_op"] == 0.0 else "linearized on the Gauss-Seidel trajectory at t_op"),
+        "operating_point": op,
+        "operating_point_note": _note(op, loop.info["t_op"]),
         "labels": "parameter sensitivity" if "groups" in loop.info else "geometric (eigenvector amplitudes)",
         "plant_linearization_method": loop.plant.method,
     }
