@@ -55,7 +55,13 @@ def _add_linearize_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--order", choices=ORDERS, help="coupling order (default: the scenario's)")
     p.add_argument("--fmi", type=int, choices=(2, 3), help="FMI version of the controller FMU")
     p.add_argument("--fmu", type=Path, help="controller FMU file")
-    p.add_argument("--t-op", type=float, default=0.0, help="linearize at this time of a Gauss-Seidel run [s] (default 0)")
+    p.add_argument("--t-op", type=float, default=None,
+                   help="linearize at this time of a Gauss-Seidel run [s] (default: where the run settles, "
+                        "see --settle-bound)")
+    p.add_argument("--settle-bound", type=float, default=0.1,
+                   help="without --t-op: residual acceleration max|v'| that must hold for 0.8 s (default 0.1)")
+    p.add_argument("--settle-time", type=float, default=5.0,
+                   help="without --t-op: time budget of the settling co-simulation [s] (default 5)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario key (TOML value)")
     p.add_argument("--no-labels", action="store_true",
                    help="skip the parameter-sensitivity mode labels (4 fewer linearizations; geometric labels only)")
@@ -68,7 +74,8 @@ def _add_linearize_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def _linearize(args: argparse.Namespace) -> int:
     """Run the ``linearize`` sub-command; returns the exit code."""
-    from .analysis.report import write_results
+    from .analysis.operating_point import Settling
+    from .analysis.report import UNSTABLE_LIMIT, write_results
     from .analysis.scenario_linearization import linearize_scenario, result_metadata
     from .scenario import ScenarioError, parse_override
 
@@ -77,9 +84,12 @@ def _linearize(args: argparse.Namespace) -> int:
         for key, val in (("macro_step", args.macro_step), ("fmi_version", args.fmi), ("order", args.order)):
             if val is not None:
                 ov[f"simulation.{key}"] = val
-        if args.t_op < 0:
+        settle = None
+        if args.t_op is None:
+            settle = Settling(bound=args.settle_bound, t_max=args.settle_time)
+        elif args.t_op < 0:
             raise ScenarioError(f"--t-op must be >= 0, got {args.t_op}")
-        loop, sc = linearize_scenario(args.scenario, ov, fmu=args.fmu, t_op=args.t_op,
+        loop, sc = linearize_scenario(args.scenario, ov, fmu=args.fmu, t_op=args.t_op or 0.0, settle=settle,
                                       label_modes=not args.no_labels,
                                       plant_kwargs={"method": getattr(args, "plant_method", "auto")})
         H, order = sc.macro_step, sc.simulation["order"]
@@ -95,12 +105,24 @@ def _linearize(args: argparse.Namespace) -> int:
               "(--plant-method one-step needs a one-step map without negative real eigenvalues: "
               "use --plant-method auto or continuous)", file=sys.stderr)
         return 1
-    st = res["stability"]
+    st, po = res["stability"], res["poles"]
     hmax = st["max_stable_macro_step_s"]
+    op = po["operating_point"]
+    if op.get("converged") is False:
+        print(f"cosim linearize: {op['reason']}", file=sys.stderr)
+    elif "converged" in op:
+        print(f"{sc.name}: settled operating point at t = {op['t']:g} s (residual acceleration "
+              f"{op['residual_acceleration_inf']:.3g} <= {op['bound']:g} over {op['iterations']} checks)")
+    if po["modes_above_unstable_limit"]:
+        groups: dict[str, list] = {}
+        for e in po["modes_above_unstable_limit"]:
+            groups.setdefault(e["label"], []).append(e["s"][0])
+        print(f"{sc.name}: unstable at this operating point (Re s > {UNSTABLE_LIMIT:g} 1/s): "
+              + "; ".join(f"{k}: {len(v)} mode(s), Re s up to {max(v):.3g} 1/s" for k, v in groups.items()))
     print(f"{sc.name}: {len(res['poles']['continuous_poles'])} poles; spectral radius at H = {H * 1e3:g} ms: "
           f"{st['spectral_radius_at_macro_step']:.6f}; largest stable macro step ({order}): "
           f"{'none' if hmax is None else f'{hmax * 1e3:.4g} ms'}; results in {args.out}")
-    return 0
+    return 2 if op.get("converged") is False else 0
 
 
 def _overrides(args: argparse.Namespace) -> dict:

@@ -252,6 +252,12 @@ def test_linearize_command_writes_files(tmp_path):
     stab = json.loads((tmp_path / "stability.json").read_text())
     assert len(poles["continuous_poles"]) == 40 and poles["macro_step_s"] == 5e-4
     assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3  # the default 0.5 ms sits inside, 1 ms outside
+    op = poles["operating_point"]  # no --t-op: where the run settles
+    assert op["converged"] and op["residual_acceleration_inf"] <= op["bound"] and op["t"] > 0.5
+    assert poles["t_op_s"] == op["t"]
+    assert main(args_argv + ["--t-op", "0.25"]) == 0  # an explicit choice still works
+    poles = json.loads((tmp_path / "poles.json").read_text())
+    assert poles["t_op_s"] == 0.25 and poles["operating_point"]["method"] == "explicit t_op"
     bad_argv = ["linearize", "paper-position-only", "--out", str(tmp_path), "--set", "controller.nokey=1"]
     assert main(bad_argv) == 1
 
@@ -345,12 +351,13 @@ def test_flexible_squeeze_max_stable_macro_step_matches_cosim(flexible_loop):
 @pytest.mark.filterwarnings("ignore:logm result may be inaccurate")
 def test_linearize_command_flexible_squeeze(tmp_path):
     from cosim.cli import main
-    args_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels"]
+    # --t-op 0: the settled default costs ~3 min for this plant (its figures: docs/stability.md)
+    args_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels", "--t-op", "0"]
     assert main(args_argv) == 0
     poles = json.loads((tmp_path / "poles.json").read_text())
     stab = json.loads((tmp_path / "stability.json").read_text())
     assert poles["plant_linearization_method"] == "continuous" and len(poles["continuous_poles"]) == 88
     assert 5e-4 < stab["max_stable_macro_step_s"] < 2e-3
     forced_argv = ["linearize", "flexible-squeeze", "--out", str(tmp_path), "--no-plots", "--no-labels",
-                   "--plant-method", "one-step"]
+                   "--plant-method", "one-step", "--t-op", "0"]
     assert main(forced_argv) == 1  # no real logm: a clear error, not a crash

@@ -124,7 +124,7 @@ class Settling:
                                    f"below the bound at every check ({self.interval:g} s apart) over the last "
                                    f"{self.window:g} s",
             "iterations": len(self.history), "time_budget_s": self.t_max, "converged": self.converged,
-            "max_residual_in_window": (max(rr for tt, rr in self.history if tt >= t - self.window)
+            "max_residual_in_window": (max(rr for tt, rr in self.history if tt > t - self.window + 1e-9)
                                        if self.history else None),
         }
         if not self.converged:
@@ -155,6 +155,7 @@ class _HoldingFMU(ControllerFMU):
                  monitor: Callable[[int, float], bool] | None = None) -> None:
         super().__init__(path, fmi_version, instance_name="linearize")
         self.hold_at, self.steps, self.monitor = hold_at, 0, monitor
+        self.held: float | None = None
         self.buffers: tuple[np.ndarray, np.ndarray] | None = None
 
     def bind(self, in_names, in_sizes, in_buf, out_names, out_sizes, out_buf) -> None:
@@ -165,8 +166,10 @@ class _HoldingFMU(ControllerFMU):
     def do_step(self, t: float, h: float) -> None:
         """``doStep``, except the ``hold_at``-th call of the run (or the first for which ``monitor(step, t)``
         is true), which raises :class:`_Hold` instead."""
-        if self.steps == self.hold_at or (self.monitor is not None and self.monitor(self.steps, t)):
+        if self.held is None and (self.steps == self.hold_at
+                                  or (self.monitor is not None and self.monitor(self.steps, t))):
             self.steps += 1
+            self.held = t  # once: afterwards (the linearization probes) every call steps
             raise _Hold(t)
         self.steps += 1
         super().do_step(t, h)

@@ -13,7 +13,10 @@ from ..results import _jsonable
 from .loops import LoopModel, max_stable_macro_step
 from .modes import damping_sweep, modes
 
-__all__ = ['write_results', 'plot_pole_map', 'plot_damping_vs_H']
+__all__ = ['write_results', 'plot_pole_map', 'plot_damping_vs_H', 'UNSTABLE_LIMIT']
+
+#: Real part (1/s) above which ``poles.json`` lists a continuous mode as unstable and ``cosim linearize`` names it.
+UNSTABLE_LIMIT = 0.5
 
 
 def plot_pole_map(path: Path, cont: list[dict], disc: list[dict], H: float, title: str = "") -> None:
@@ -102,6 +105,10 @@ def write_results(out_dir: str | Path, loop: LoopModel, H: float, order: str = "
         "continuous_modes": cont,
         "discrete_modes": disc,
         "label_counts": _counts(cont),
+        "max_real_part_1_s": max(e["s"][0] for e in cont),
+        "unstable_limit_1_s": UNSTABLE_LIMIT,
+        "modes_above_unstable_limit": [{"label": e["label"], "s": e["s"], "wn_rad_s": e["wn_rad_s"]}
+                                       for e in cont if e["s"][0] > UNSTABLE_LIMIT],
     }
     stab = max_stable_macro_step(loop, order, **(sweep_kwargs or {}))
     stab = {**(meta or {}), **stab, "spectral_radius_at_macro_step": float(np.max(np.abs([complex(*p) for p in poles["discrete_poles"]]))),

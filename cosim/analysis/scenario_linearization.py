@@ -13,7 +13,7 @@ from .loops import LoopModel
 from .operating_point import Settling, operating_point
 from .plant_linearization import PlantLinearization, linearize_plant
 
-__all__ = ['GROUPS', 'linearize_scenario', 'result_metadata', 'unstable_modes']
+__all__ = ['GROUPS', 'linearize_scenario', 'result_metadata']
 
 
 _SEL = {1: [1] * 6, 2: [1, 1, 1, 0, 0, 0], 3: [0, 0, 0, 1, 1, 1]}
@@ -133,19 +133,6 @@ def _note(op: dict[str, Any], t: float) -> str:
         return ("linearized at the scenario's initial state, which is in general not an equilibrium "
                 "(contacts unstressed, references not met): omit --t-op to linearize where the run settles")
     return "linearized on the Gauss-Seidel trajectory at t_op (--t-op)"
-
-
-def unstable_modes(modes_: list[dict[str, Any]], limit: float = 0.5) -> list[dict[str, Any]]:
-    """The modes of :func:`cosim.analysis.modes.modes` with ``Re s > limit`` (1/s): label and pole.
-
-    Parameters
-    ----------
-    modes_
-        Entries of :func:`~cosim.analysis.modes.modes` (continuous loop).
-    limit
-        Real-part threshold, 1/s.
-    """
-    return [{"label": e["label"], "s": e["s"], "wn_rad_s": e["wn_rad_s"]} for e in modes_ if e["s"][0] > limit]
 
 
 def result_metadata(loop: LoopModel, sc: Any) -> dict[str, Any]:
