@@ -33,7 +33,7 @@ from robot_model.urdf import RobotModel, load_robot
 
 from .codegen import value_references
 from .sources import source_files
-from .variables import VARIABLES, Var, resolve_shape, start_values
+from .variables import OUTPUT_DEPENDENCIES, VARIABLES, Var, resolve_shape, start_values
 
 __all__ = [
     "LOG_CATEGORIES",
@@ -194,7 +194,7 @@ def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
         "canNotUseMemoryManagementFunctions": "false",
         "canGetAndSetFMUstate": "true",
         "canSerializeFMUstate": "true",
-        "providesDirectionalDerivative": "false",
+        "providesDirectionalDerivative": "true",
     })
     sf = ET.SubElement(cs, "SourceFiles")
     for f in source_files(2):
@@ -204,11 +204,13 @@ def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
     ET.SubElement(root, "DefaultExperiment", startTime="0.0", stepSize=repr(DEFAULT_STEP_SIZE))
     mv = ET.SubElement(root, "ModelVariables")
     vrs = value_references(robot)
-    outputs: list[int] = []
+    outputs: list[tuple[str, int]] = []
+    indices: dict[str, list[int]] = {}
     index = 0
     for var in VARIABLES:
         _check_unit(var)
         names = scalar_names(var, robot)
+        indices[var.name] = list(range(index + 1, index + 1 + len(names)))
         starts = start_values(var, robot)
         for k, name in enumerate(names):
             index += 1
@@ -225,13 +227,16 @@ def _fmi2_root(robot: RobotModel, guid: str) -> ET.Element:
                     tattrs["max"] = _fmt(var, var.max)
             ET.SubElement(sv, var.type, tattrs)
             if var.causality == "output":
-                outputs.append(index)
+                outputs.append((var.name, index))
     ms = ET.SubElement(root, "ModelStructure")
     out = ET.SubElement(ms, "Outputs")
-    for i in outputs:
-        ET.SubElement(out, "Unknown", index=str(i))
+    for name, i in outputs:
+        attrs = {"index": str(i)}
+        if name in OUTPUT_DEPENDENCIES:  # else: depends on all inputs
+            attrs["dependencies"] = " ".join(str(k) for dep in OUTPUT_DEPENDENCIES[name] for k in indices[dep])
+        ET.SubElement(out, "Unknown", attrs)
     iu = ET.SubElement(ms, "InitialUnknowns")
-    for i in outputs:
+    for _, i in outputs:
         ET.SubElement(iu, "Unknown", index=str(i))
     return root
 
@@ -243,7 +248,7 @@ def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
         "modelIdentifier": ident,
         "canGetAndSetFMUState": "true",
         "canSerializeFMUState": "true",
-        "providesDirectionalDerivatives": "false",
+        "providesDirectionalDerivatives": "true",
         "providesAdjointDerivatives": "false",
         "canHandleVariableCommunicationStepSize": "true",
         "maxOutputDerivativeOrder": "0",
@@ -278,8 +283,12 @@ def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
         if var.causality == "output":
             outputs.append(vrs[var.name])
     ms = ET.SubElement(root, "ModelStructure")
-    for vr in outputs:
-        ET.SubElement(ms, "Output", valueReference=str(vr))
+    out_names = [v.name for v in VARIABLES if v.causality == "output"]
+    for name, vr in zip(out_names, outputs):
+        attrs = {"valueReference": str(vr)}
+        if name in OUTPUT_DEPENDENCIES:  # else: depends on all inputs
+            attrs["dependencies"] = " ".join(str(vrs[dep]) for dep in OUTPUT_DEPENDENCIES[name])
+        ET.SubElement(ms, "Output", attrs)
     for vr in outputs:
         ET.SubElement(ms, "InitialUnknown", valueReference=str(vr))
     return root

@@ -35,12 +35,12 @@ def fmi_wrapper_sources(fmi_version: int) -> list[str]:
     Returns
     -------
     list of str
-        The version-independent core ``fmu_common.c`` and the thin API layer
-        ``fmi2.c`` / ``fmi3.c``.
+        The version-independent core ``fmu_common.c``, its directional derivatives
+        ``fmu_derivative.c``, and the thin API layer ``fmi2.c`` / ``fmi3.c``.
     """
     if fmi_version not in (2, 3):
         raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
-    return ["fmu_common.c", f"fmi{fmi_version}.c"]
+    return ["fmu_common.c", "fmu_derivative.c", f"fmi{fmi_version}.c"]
 
 
 def source_files(fmi_version: int) -> list[str]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from robot_model.urdf import RobotModel
 
-__all__ = ["Var", "VARIABLES", "TASKS", "MJ_MODES", "E_METHODS", "resolve_shape", "start_values"]
+__all__ = ["Var", "VARIABLES", "TASKS", "MJ_MODES", "E_METHODS", "OUTPUT_DEPENDENCIES", "resolve_shape", "start_values"]
 
 #: ``task`` parameter values.
 TASKS = {"full_pose": 1, "position_only": 2, "orientation_only": 3, "custom": 4}
@@ -129,6 +129,29 @@ VARIABLES: tuple[Var, ...] = (
     Var("tau_max", "Real", "parameter", "tunable", ("nq",), 0.0, "N.m", "joint torque limits |tau_i| <= tau_max_i (0: none)", 0.0),
     Var("gravity", "Real", "parameter", "fixed", (3,), lambda robot: list(robot.gravity), "m/s2", "gravity vector, world frame"),
 )
+
+
+_ALL_INPUTS = tuple(v.name for v in VARIABLES if v.causality == "input")
+
+#: Inputs each output depends on (the FMI ``ModelStructure`` dependencies; the directional
+#: derivatives are non-zero only for these pairs).  Structural: every element of an
+#: output may depend on every element of the inputs listed.  From the law (law.h): the
+#: object pose and the J_hat diagnostics come from the contact frames, i.e. from ``q``
+#: alone; the twist (19) adds ``qd``; the wrench estimate (18) and the interaction forces
+#: ``f``; the pose error the reference ``y_ref``; ``tau`` and ``qdd_cmd`` depend on every input.
+#: An output missing here (the Integer diagnostics) is declared without dependencies
+#: (FMI: depends on all inputs).
+OUTPUT_DEPENDENCIES: dict[str, tuple[str, ...]] = {
+    "tau": _ALL_INPUTS,
+    "qdd_cmd": _ALL_INPUTS,
+    "y_est": ("q",),
+    "yd_est": ("q", "qd"),
+    "F_est": ("q", "f"),
+    "dy": ("q", "y_ref"),
+    "f_int": ("q", "f"),
+    "jhat_cond": ("q",),
+    "jhat_sigma_min": ("q",),
+}
 
 
 def resolve_shape(var: Var, robot: RobotModel) -> tuple[int, ...]:

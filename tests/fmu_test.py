@@ -75,7 +75,7 @@ def test_fmi2_scalar_names_and_value_references(robot):
     assert {u.variable.name for u in md.initialUnknowns} == outputs
     cs = md.coSimulation
     assert cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
-    assert not cs.providesDirectionalDerivative
+    assert cs.providesDirectionalDerivative  # fmu_derivative.c
     root = ET.fromstring(zipfile.ZipFile(built_fmu(robot, 2)).read("modelDescription.xml"))
     assert [c.get("name") for c in root.find("LogCategories")] == \
         ["logStatusError", "logStatusWarning", "logEvents", "logAll"]

@@ -32,7 +32,7 @@ set(FMI_VERSIONS "2;3" CACHE STRING "FMI versions to build (those with an fmu_in
 # Keep in step with fmu_controller/build.py CORE_SOURCES and fmi_wrapper_sources()
 # (tests/cmake_build_test.py checks it).
 set(CORE_SOURCES linalg.c mat3.c rbd.c eig_extremes.c tree_ltl.c law_pinv.c law.c model.c)
-set(WRAPPER_SOURCES_COMMON fmu_common.c)
+set(WRAPPER_SOURCES_COMMON fmu_common.c fmu_derivative.c)
 
 foreach(f robot_data.c robot_data.h model_vars.c model_vars.h)
   if(NOT EXISTS "${GENERATED_DIR}/${f}")
@@ -94,8 +94,11 @@ foreach(v ${FMI_VERSIONS})
     message(FATAL_ERROR "FMI_HEADERS=\"${FMI_HEADERS}\" has no fmi${v}Functions.h: give the directory "
                         "of the FMI ${v} headers (e.g. <site-packages>/fmpy/c-code)")
   endif()
-  add_library(fmi${v} SHARED "${CMAKE_CURRENT_SOURCE_DIR}/${WRAPPER_SOURCES_COMMON}"
-                             "${CMAKE_CURRENT_SOURCE_DIR}/fmi${v}.c")
+  set(wrapper_files)
+  foreach(f ${WRAPPER_SOURCES_COMMON} fmi${v}.c)
+    list(APPEND wrapper_files "${CMAKE_CURRENT_SOURCE_DIR}/${f}")
+  endforeach()
+  add_library(fmi${v} SHARED ${wrapper_files})
   # fmu_info.h of this version first
   target_include_directories(fmi${v} PRIVATE "${info_dir}" "${FMI_HEADERS}")
   target_link_libraries(fmi${v} PRIVATE fmu_controller_core)

@@ -236,16 +236,18 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     return st2(fmu_deserialize(inst, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate));
 }
 
-/* ---------------------------------------------------- not supported (flags) ---- */
+/* ---------------------------------------------------- directional derivatives ---- */
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real dvKnown[],
                                         fmi2Real dvUnknown[]) {
     BEGIN_ANY();
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    FMU_LOG_ERROR(inst, "fmi2GetDirectionalDerivative is not provided (providesDirectionalDerivative = false)");
-    return fmi2Error;
+    /* FMI 2 co-simulation: dvUnknown = d outputs / d inputs * dvKnown (fmu_derivative.c) */
+    return st2(fmu_directional_derivative(inst, "fmi2GetDirectionalDerivative", vUnknown_ref, nUnknown, vKnown_ref,
+                                          nKnown, dvKnown, nKnown, dvUnknown, nUnknown));
 }
+
+/* ---------------------------------------------------- not supported (flags) ---- */
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[]) {

@@ -333,15 +333,17 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     return st3(fmu_deserialize(inst, "fmi3DeserializeFMUState", serializedState, size, FMUState));
 }
 
-/* ------------------------------------------------------- not supported ---- */
+/* ------------------------------------------------ directional derivatives ---- */
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
                                         fmi3Float64 sensitivity[], size_t nSensitivity) {
     BEGIN_ANY();
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
-    NOT_SUPPORTED("fmi3GetDirectionalDerivative", "providesDirectionalDerivatives = false");
+    return st3(fmu_directional_derivative(inst, "fmi3GetDirectionalDerivative", VRS(unknowns), nUnknowns, VRS(knowns),
+                                          nKnowns, seed, nSeed, sensitivity, nSensitivity));
 }
+
+/* ------------------------------------------------------- not supported ---- */
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,

@@ -151,6 +151,11 @@ FmuInstance *fmu_alloc_instance(size_t size, const FmuVersion *ver, const char *
     inst->ver = ver;
     inst->alloc = alloc;
     inst->dealloc = dealloc;
+    if (fmu_derivative_alloc(inst) != 0) {
+        dealloc(inst->name);
+        dealloc(inst);
+        return NULL;
+    }
     return inst;
 }
 
@@ -173,6 +178,7 @@ void fmu_start(FmuInstance *inst, const char *fn, int logging_on, FmuEmit emit_f
 void fmu_free_instance(FmuInstance *inst) {
     FmuFree dealloc = inst->dealloc;
     inst->magic = 0;
+    fmu_derivative_free(inst);
     dealloc(inst->name);
     dealloc(inst);
 }

@@ -80,6 +80,7 @@ struct FmuInstance {
     FmuAlloc alloc;
     FmuFree dealloc;
     char *name;
+    void *deriv; /* scratch of the directional derivatives (fmu_derivative.c), allocated with the instance */
 };
 
 /* ---- instance life cycle --------------------------------------------------------------- */
@@ -124,5 +125,18 @@ FMU_INTERNAL FmuStatus fmu_free_state(FmuInstance *inst, const char *fn, void **
 FMU_INTERNAL FmuStatus fmu_serialized_size(FmuInstance *inst, const char *fn, void *state, size_t *size);
 FMU_INTERNAL FmuStatus fmu_serialize(FmuInstance *inst, const char *fn, void *state, void *buffer, size_t size);
 FMU_INTERNAL FmuStatus fmu_deserialize(FmuInstance *inst, const char *fn, const void *buffer, size_t size, void **state);
+
+/* ---- directional derivatives (fmu_derivative.c) --------------------------------------- */
+/* Allocate / free inst->deriv (called by fmu_alloc_instance / fmu_free_instance); 0 on success. */
+FMU_INTERNAL int fmu_derivative_alloc(FmuInstance *inst);
+FMU_INTERNAL void fmu_derivative_free(FmuInstance *inst);
+/* sensitivity = d unknowns / d knowns * seed: derivative of the Real outputs `unknown` that
+ * the next doStep would produce with respect to the Real inputs `known`, at the current
+ * inputs and state (law.h "Directional derivatives").  FMI 2: one element per value
+ * reference, nseed = nknown and nsens = nunknown; FMI 3 (ver->array_vrs): whole variables,
+ * nseed / nsens the element counts.  Never changes the instance; no heap use. */
+FMU_INTERNAL FmuStatus fmu_directional_derivative(FmuInstance *inst, const char *fn, const FmuValueReference unknown[],
+                                                  size_t nunknown, const FmuValueReference known[], size_t nknown,
+                                                  const double seed[], size_t nseed, double sens[], size_t nsens);
 
 #endif

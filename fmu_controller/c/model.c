@@ -273,6 +273,17 @@ ModelStatus model_do_step(Model *m, double t, double h) {
     return MODEL_OK;
 }
 
+ModelStatus model_evaluate(Model *m) {
+    if (!m->initialized) {
+        logf_(m, MODEL_ERROR, "outputs requested before exitInitializationMode: initialize the instance first");
+        return MODEL_ERROR;
+    }
+    if (params_changed(m) && model_check_parameters(m) != MODEL_OK) return MODEL_ERROR;
+    if (!check_inputs(m)) return MODEL_ERROR;
+    eval_robot(m);
+    return eval_law(m);
+}
+
 /* ---- diagnostics -------------------------------------------------------------------- */
 
 static int put(const double *x, int n, double *out, int cap) {

@@ -50,6 +50,11 @@ ModelStatus model_exit_initialization(Model *m);
  * input or a numerical failure: logs, leaves outputs unchanged, returns MODEL_ERROR. */
 ModelStatus model_do_step(Model *m, double t, double h);
 
+/* Outputs (tau, diagnostics) from the current inputs at the current state, as the next
+ * model_do_step would compute them, without advancing the state (servo integral, time).
+ * Used on a scratch copy of the Model by the directional derivatives (fmu_derivative.c). */
+ModelStatus model_evaluate(Model *m);
+
 /* ---- helpers for tests and diagnostics (not used by the FMI wrappers) ---------------- */
 /* sizeof(Model), for callers that hold a Model through a foreign interface. */
 unsigned long model_sizeof(void);
