@@ -69,7 +69,6 @@ FmuStatus fmu_directional_derivative(FmuInstance *inst, const char *fn, const Fm
     DerivScratch *S = (DerivScratch *)inst->deriv;
     size_t i, k, total;
     unsigned int first, count, j;
-    const VarInfo *e;
     if (!fmu_allowed(inst, fn, ST_STEP)) return FMU_ERROR;
     if ((nunknown > 0 && (!unknown || !sens)) || (nknown > 0 && (!known || !seed))) {
         FMU_LOG_ERROR(inst, "%s: NULL array argument", fn);

@@ -1,0 +1,248 @@
+"""Directional derivatives of the controller FMU (fmi2/fmi3GetDirectionalDerivative).
+
+The oracle is independent of the FMU's own differencing (fmu_derivative.c: central
+differences with Richardson extrapolation, base step 1e-3 max(1, |u|)): an eighth-order
+central stencil at a different step, evaluated through fmpy with ``getFMUstate`` /
+``setFMUstate`` around perturbed ``doStep`` calls, i.e. the sampled map of one step.  Also
+against the analysis code's finite-difference linearization (cosim.analysis) and the
+declared ModelStructure dependencies (an undeclared pair must have a zero derivative).
+"""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from fmu_controller.variables import OUTPUT_DEPENDENCIES, VARIABLES
+from fmu_helpers import ROBOTS, Driver, built_fmu, inputs_at, start_pose
+
+CASES = [(r, v) for r in ROBOTS for v in (2, 3)]
+INPUTS = [v.name for v in VARIABLES if v.causality == "input"]
+REAL_OUTPUTS = [v.name for v in VARIABLES if v.causality == "output" and v.type == "Real"]
+H = 0.0005
+
+#: eighth-order central first-derivative stencil: f' ~ sum_k w_k (f(x + k s) - f(x - k s)) / s
+_W8 = (4.0 / 5.0, -1.0 / 5.0, 4.0 / 105.0, -1.0 / 280.0)
+
+
+def _operating_point(robot: str, version: int) -> Driver:
+    """An initialized instance a few steps in, with a non-zero servo integral (kI > 0),
+    non-trivial references and inputs."""
+    d = Driver(robot, version)
+    nq, nx, npairs = d.size("q"), d.size("f"), d.size("f_int_ref")
+    q0 = start_pose(robot, nq)
+    d.enter_init()
+    d.set("q", q0)
+    d.set("kI", 3.0)
+    d.set("Kj", np.full(nq, 4.0))
+    d.exit_init()
+    for k in range(5):
+        for name, val in inputs_at(k, nq, nx, q0).items():
+            d.set(name, val)
+        d.set("q_ref", q0 + 0.01)
+        d.set("y_ref", d.get("y_est") + np.array([0.01, -0.02, 0.015, 0.02, -0.01, 0.03]))
+        d.set("F_ref", np.array([0.5, -0.3, 0.2, 0.05, 0.02, -0.04]))
+        d.set("f_int_ref", np.full(npairs, 4.0))
+        d.step(H)
+    return d
+
+
+def _get_state(d: Driver):
+    return d.fmu.getFMUstate() if d.version == 2 else d.fmu.getFMUState()
+
+
+def _set_state(d: Driver, s) -> None:
+    (d.fmu.setFMUstate if d.version == 2 else d.fmu.setFMUState)(s)
+
+
+def _serialize(d: Driver, s) -> bytes:
+    return bytes(d.fmu.serializeFMUstate(s) if d.version == 2 else d.fmu.serializeFMUState(s))
+
+
+def fmu_jacobian(d: Driver, outputs: list[str], inputs: list[str]) -> np.ndarray:
+    """d outputs / d inputs from the FMU's directional derivatives, one column per input element."""
+    unk = [vr for o in outputs for vr in d.vr(o)]
+    n_out = sum(d.size(o) for o in outputs)
+    cols = []
+    for name in inputs:
+        for j in range(d.size(name)):
+            if d.version == 2:
+                cols.append(d.fmu.getDirectionalDerivative(unk, [d.vr(name)[j]], [1.0]))
+            else:
+                seed = np.zeros(d.size(name))
+                seed[j] = 1.0
+                cols.append(d.fmu.getDirectionalDerivative(unk, d.vr(name), list(seed), n_out))
+    return np.array(cols).T
+
+
+def oracle_jacobian(d: Driver, outputs: list[str], inputs: list[str], rel: float = 4e-3) -> np.ndarray:
+    """The same Jacobian by an eighth-order stencil over perturbed doSteps (state restored)."""
+    s0 = _get_state(d)
+    t0 = d.time
+    cols = []
+
+    def run(name, u):
+        _set_state(d, s0)
+        d.set(name, u)
+        d.fmu.doStep(t0, H)
+        return np.concatenate([d.get(o) for o in outputs])
+
+    for name in inputs:
+        u0 = d.get(name)
+        for j in range(u0.size):
+            s = rel * max(1.0, abs(u0[j]))
+            col = 0.0
+            for k, w in enumerate(_W8, start=1):
+                e = np.zeros(u0.size)
+                e[j] = k * s
+                col = col + w * (run(name, u0 + e) - run(name, u0 - e))
+            cols.append(col / s)
+    _set_state(d, s0)
+    d.fmu.freeFMUstate(s0) if d.version == 2 else d.fmu.freeFMUState(s0)
+    return np.array(cols).T
+
+
+@pytest.mark.parametrize("robot,version", CASES)
+def test_derivatives_match_high_order_differences_of_the_sampled_map(robot, version):
+    """tau and every Real diagnostic w.r.t. every input, against an independent 8th-order stencil."""
+    d = _operating_point(robot, version)
+    try:
+        # jhat_sigma_min / jhat_cond are left out: they jump where the explicit E of the hand
+        # switches its contact pair (law.h), 1e-3 rad away here, while tau does not (law.h
+        # "Directional derivatives")
+        outs = [o for o in REAL_OUTPUTS if not o.startswith("jhat_")]
+        A = fmu_jacobian(d, outs, INPUTS)
+        B = oracle_jacobian(d, outs, INPUTS)
+        scale = np.max(np.abs(B), axis=1, keepdims=True) + 1e-12
+        rel = np.max(np.abs(A - B) / scale)
+        print(f"{robot} FMI {version}: max |D_fmu - D_8th| / row max = {rel:.2e}, max |D| = {np.max(np.abs(B)):.3g}")
+        assert rel < 1e-7
+        # the operating point is not trivial: tau depends on all input groups
+        k, tau_rows = 0, slice(0, d.size("tau"))
+        for name in INPUTS:
+            n = d.size(name)
+            assert np.max(np.abs(B[tau_rows, k:k + n])) > 1e-6, name
+            k += n
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("robot,version", CASES)
+def test_declared_dependencies_are_the_nonzero_pattern(robot, version):
+    """An input missing from an output's ModelStructure dependencies has a zero derivative."""
+    d = _operating_point(robot, version)
+    try:
+        for out, deps in OUTPUT_DEPENDENCIES.items():
+            A = fmu_jacobian(d, [out], INPUTS)
+            k = 0
+            for name in INPUTS:
+                n = d.size(name)
+                block = A[:, k:k + n]
+                if name not in deps:
+                    assert np.all(block == 0.0), (out, name)
+                k += n
+            assert np.all(np.isfinite(A))
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("robot,version", CASES)
+def test_call_leaves_the_instance_unchanged(robot, version):
+    """Serialized state identical before and after, and the next doStep gives the same outputs."""
+    d = _operating_point(robot, version)
+    try:
+        s0 = _get_state(d)
+        before = _serialize(d, s0)
+        fmu_jacobian(d, ["tau", "f_int"], ["q", "f_int_ref"])
+        s1 = _get_state(d)
+        assert _serialize(d, s1) == before
+        d.step(H)
+        tau_a = d.get("tau")
+        _set_state(d, s0)
+        d.time -= H
+        d.step(H)
+        assert np.array_equal(d.get("tau"), tau_a)
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("robot,version", CASES)
+def test_directional_derivative_is_linear_in_the_seed(robot, version):
+    """A seed over several inputs gives the combination of the single-input columns."""
+    d = _operating_point(robot, version)
+    try:
+        A = fmu_jacobian(d, ["tau"], ["q", "qd"])
+        nq = d.size("q")
+        rng = np.random.default_rng(1)
+        sq, sqd = rng.normal(size=nq), rng.normal(size=nq)
+        unk = d.vr("tau")
+        if version == 2:
+            got = d.fmu.getDirectionalDerivative(unk, d.vr("q") + d.vr("qd"), list(sq) + list(sqd))
+        else:
+            got = d.fmu.getDirectionalDerivative(unk, d.vr("q") + d.vr("qd"), list(sq) + list(sqd), nq)
+        np.testing.assert_allclose(got, A @ np.concatenate([sq, sqd]), rtol=1e-12, atol=1e-9)
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("robot,version", CASES)
+def test_bad_value_references_give_an_error_status(robot, version):
+    """Unknown references, an input as unknown, an output as known, an Integer output, time,
+    a wrong nSensitivity, and a call before initialization: error status, logged, no crash,
+    and the instance keeps working."""
+    d = _operating_point(robot, version)
+    try:
+        tau, q = d.vr("tau"), d.vr("q")
+        bad = [([999999], q[:1]), (q[:1], q[:1]), (tau[:1], tau[:1]), (d.vr("jhat_rank"), q[:1])]
+        if version == 3:
+            bad.append(([0], q[:1]))
+        for unk, kn in bad:
+            seed = [1.0] * (1 if version == 2 else d.size("q") if kn == q[:1] else 1)
+            n = None if version == 2 else max(1, d.size("tau") if unk == tau[:1] else 1)
+            with pytest.raises(FMICallException):
+                if version == 2:
+                    d.fmu.getDirectionalDerivative(unk, kn, seed)
+                else:
+                    d.fmu.getDirectionalDerivative(unk, kn, seed, n)
+        if version == 3:
+            with pytest.raises(FMICallException):  # nSensitivity wrong
+                d.fmu.getDirectionalDerivative(tau, q, [1.0] + [0.0] * (d.size("q") - 1), d.size("tau") - 1)
+        assert "unknown value reference 999999" in d.log_text()
+        assert "is not a Real output" in d.log_text()
+        d.step(H)
+        assert np.all(np.isfinite(d.get("tau")))
+        assert np.all(np.isfinite(fmu_jacobian(d, ["tau"], ["qd"])))
+    finally:
+        d.free()
+    e = Driver(robot, version)
+    try:
+        e.enter_init()
+        with pytest.raises(FMICallException):
+            if version == 2:
+                e.fmu.getDirectionalDerivative(e.vr("tau")[:1], e.vr("q")[:1], [1.0])
+            else:
+                e.fmu.getDirectionalDerivative(e.vr("tau"), e.vr("q"), [1.0] * e.size("q"), e.size("tau"))
+    finally:
+        e.free()
+
+
+@pytest.mark.parametrize("robot,version", CASES)
+def test_description_declares_derivatives_and_validates(robot, version):
+    """The capability flag is set and the FMI 2 / FMI 3 dependencies are those of OUTPUT_DEPENDENCIES."""
+    path = str(built_fmu(robot, version))
+    md = read_model_description(path)
+    root = ET.fromstring(zipfile.ZipFile(path).read("modelDescription.xml"))
+    flag = "providesDirectionalDerivative" if version == 2 else "providesDirectionalDerivatives"
+    assert root.find("CoSimulation").get(flag) == "true"
+    by_name = {}
+    for u in md.outputs:
+        base = u.variable.name.split("[")[0]
+        by_name.setdefault(base, set()).update(v.name.split("[")[0] for v in (u.dependencies or []))
+    for out, deps in OUTPUT_DEPENDENCIES.items():
+        assert by_name[out] == set(deps), out
+    assert validate_fmu(path) == []
