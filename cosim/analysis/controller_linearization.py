@@ -9,12 +9,23 @@
     system the controller is the static gain ``D`` plus, when that probe finds a
     non-zero gain (``kI > 0``), one integrator per pair: ``z' = f_int_ref - f_int(u)``.
 
+    When the controller provides directional derivatives (:class:`DifferentiableController`;
+    the FMU does, ``fmi2GetDirectionalDerivative`` / ``fmi3GetDirectionalDerivative``), ``D``
+    and the extra outputs' gains come from them: the derivative of the outputs that the
+    next ``doStep`` produces with respect to the inputs set before it, at the present state
+    (docs/architecture.md "Directional derivatives") -- exactly the ``D`` above.  The
+    finite-difference path stays as the fallback (``method="fd"``, or a controller without
+    derivatives) and as the oracle of the tests.  ``Cz`` is always probed (it is a
+    derivative with respect to the FMU's internal state, not an input).
+
 :class:`FmuController` adapts a :class:`cosim.fmu_io.ControllerFMU` to :class:`~cosim.protocols.SampledController`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+import xml.etree.ElementTree as ET
+import zipfile
+from typing import TYPE_CHECKING, Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -27,7 +38,25 @@ from .signals import labels
 if TYPE_CHECKING:
     from ..fmu_io import ControllerFMU
 
-__all__ = ['ControllerLinearization', 'FmuController', 'linearize_controller']
+__all__ = ['ControllerLinearization', 'DifferentiableController', 'FmuController', 'linearize_controller']
+
+
+@runtime_checkable
+class DifferentiableController(SampledController, Protocol):
+    """A :class:`~cosim.protocols.SampledController` that also gives ``d outputs / d inputs``."""
+
+    @property
+    def provides_derivatives(self) -> bool:
+        """Whether :meth:`input_jacobian` is available (e.g. the FMU declares it)."""
+        ...
+
+    def input_jacobian(self, outputs: Sequence[str], inputs: Sequence[str]) -> dict[str, np.ndarray]:
+        """``d output / d u`` of the next step at the current inputs and state, per output name.
+
+        ``u`` is the concatenation of ``inputs`` (flat, in order); each value has shape
+        ``(size of output, size of u)``.  The controller's state must not change.
+        """
+        ...
 
 
 @dataclass
@@ -49,6 +78,9 @@ class ControllerLinearization:
         Input base name -> slice into ``sys.inputs``.
     extra
         Output name -> (d output / d u) for the other probed outputs (``f_int``, ``y_est``, ...).
+    method
+        How ``D`` was obtained: ``"fmu"`` (the controller's directional derivatives) or
+        ``"fd"`` (central differences over perturbed steps).
     """
 
     sys: ct.StateSpace
@@ -59,6 +91,7 @@ class ControllerLinearization:
     tau0: np.ndarray
     input_groups: dict[str, slice]
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    method: str = "fd"
 
     def discrete(self, H: float, name: str = "ctrl") -> ct.StateSpace:
         """The sampled controller at macro step ``H``: ``z_{k+1} = z_k + H Ez u_k``."""
@@ -74,7 +107,7 @@ def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
                          output: str = "tau", integral_input: str = "f_int_ref",
                          integral_output: str = "f_int", extra_outputs: Sequence[str] = ("f_int", "y_est", "yd_est"),
                          eps: float = 1e-6, integral_tol: float = 1e-9,
-                         name: str = "ctrl") -> ControllerLinearization:
+                         name: str = "ctrl", method: str = "auto") -> ControllerLinearization:
     """Linearize a sampled controller around its current inputs and internal state.
 
     Parameters
@@ -97,11 +130,21 @@ def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
         Relative input perturbation ``eps * max(1, |u_i|)``.
     integral_tol
         Integral gains below ``integral_tol * max|D|`` are taken as zero (no states).
+    method
+        ``"auto"``: the controller's directional derivatives when it is a
+        :class:`DifferentiableController` that provides them, else finite differences;
+        ``"fmu"``: the derivatives (error if not provided); ``"fd"``: finite differences.
 
     Returns
     -------
     ControllerLinearization
     """
+    if method not in ("auto", "fmu", "fd"):
+        raise ValueError(f"method must be 'auto', 'fmu' or 'fd', got {method!r}")
+    has_dd = isinstance(ctrl, DifferentiableController) and ctrl.provides_derivatives
+    if method == "fmu" and not has_dd:
+        raise ValueError("method='fmu': the controller provides no directional derivatives")
+    use_dd = has_dd and method != "fd"
     names = [n for n in (*feedback, *references) if n in ctrl.inputs]
     missing = [n for n in feedback if n not in ctrl.inputs]
     if missing:
@@ -140,12 +183,18 @@ def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
         nu, nq = u0.size, tau0.size
         ev = eps * np.maximum(1.0, np.abs(u0))
 
-        def probe(u):
-            out, ext, _ = one(u)
-            return (out, *(ext[o] for o in extras))
+        if use_dd:
+            ctrl.set_state(token)
+            set_all(u0)
+            jac = ctrl.input_jacobian([output, *extras], names)
+            D, X = jac[output], {o: jac[o] for o in extras}
+        else:
+            def probe(u):
+                out, ext, _ = one(u)
+                return (out, *(ext[o] for o in extras))
 
-        D, *Xs = central_differences(probe, u0, ev)
-        X = dict(zip(extras, Xs))
+            D, *Xs = central_differences(probe, u0, ev)
+            X = dict(zip(extras, Xs))
         # integral gain: perturb the servo reference in step 1, read tau of step 2
         Cz = np.zeros((nq, 0))
         Ez = np.zeros((0, nu))
@@ -171,14 +220,16 @@ def linearize_controller(ctrl: SampledController, t0: float, h: float, *,
     nz = Cz.shape[1]
     sys = ct.ss(np.zeros((nz, nz)), Ez, Cz, D, inputs=u_labels, outputs=labels(output, nq),
                 states=[f"{name}.z[{j}]" for j in range(nz)], name=name)
-    return ControllerLinearization(sys=sys, D=D, Cz=Cz, Ez=Ez, u0=u0, tau0=tau0, input_groups=groups, extra=X)
+    return ControllerLinearization(sys=sys, D=D, Cz=Cz, Ez=Ez, u0=u0, tau0=tau0, input_groups=groups, extra=X,
+                                   method="fmu" if use_dd else "fd")
 
 
 class FmuController:
-    """:class:`~cosim.protocols.SampledController` over a :class:`cosim.fmu_io.ControllerFMU`.
+    """:class:`DifferentiableController` over a :class:`cosim.fmu_io.ControllerFMU`.
 
     FMU state save/restore with fmpy's ``getFMUstate`` / ``setFMUstate`` (FMI 2) or
-    ``getFMUState`` / ``setFMUState`` (FMI 3).
+    ``getFMUState`` / ``setFMUState`` (FMI 3); derivatives with
+    ``getDirectionalDerivative`` when the FMU declares ``providesDirectionalDerivative(s)``.
 
     Parameters
     ----------
@@ -200,6 +251,50 @@ class FmuController:
         self._get = getattr(f, "getFMUstate", None) or f.getFMUState
         self._set = getattr(f, "setFMUstate", None) or f.setFMUState
         self._free = getattr(f, "freeFMUstate", None) or f.freeFMUState
+        self._provides = _declares_derivatives(fmu.path, fmu.fmi_version)
+
+    @property
+    def provides_derivatives(self) -> bool:
+        """Whether the FMU's modelDescription.xml declares directional derivatives."""
+        return self._provides
+
+    def input_jacobian(self, outputs: Sequence[str], inputs: Sequence[str]) -> dict[str, np.ndarray]:
+        """``d output / d u`` from the FMU's directional derivatives (one call per input element).
+
+        Parameters
+        ----------
+        outputs
+            Real output base names.
+        inputs
+            Real input base names; ``u`` is their concatenation.
+
+        Returns
+        -------
+        dict
+            Output name -> array (size of output, size of u).
+        """
+        if not self._provides:
+            raise RuntimeError(f"{self.fmu.path} does not provide directional derivatives")
+        f, v2 = self.fmu.fmu, self.fmu.fmi_version == 2
+        unk = [vr for o in outputs for vr in self.fmu.vars[o]["vrs"]]
+        sizes = [self.fmu.size(o) for o in outputs]
+        n_out = sum(sizes)
+        cols = []
+        for name in inputs:
+            vrs, n = self.fmu.vars[name]["vrs"], self.fmu.size(name)
+            for j in range(n):
+                if v2:
+                    cols.append(f.getDirectionalDerivative(unk, [vrs[j]], [1.0]))
+                else:
+                    seed = [0.0] * n
+                    seed[j] = 1.0
+                    cols.append(f.getDirectionalDerivative(unk, vrs, seed, n_out))
+        J = np.array(cols, dtype=float).T.reshape(n_out, -1)
+        out, k = {}, 0
+        for o, n in zip(outputs, sizes):
+            out[o] = J[k:k + n].copy()
+            k += n
+        return out
 
     def set_input(self, name: str, values: np.ndarray) -> None:
         """Set the FMU input ``name`` (and remember it for :meth:`get_input`)."""
@@ -239,3 +334,13 @@ class FmuController:
             except Exception:  # noqa: BLE001
                 pass
         self._states.clear()
+
+
+def _declares_derivatives(path: Any, fmi_version: int) -> bool:
+    """``providesDirectionalDerivative`` (FMI 2) / ``providesDirectionalDerivatives`` (FMI 3)
+    of the FMU's co-simulation interface (read from the XML: fmpy reads only the FMI 2 name)."""
+    with zipfile.ZipFile(path) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    cs = root.find("CoSimulation")
+    flag = "providesDirectionalDerivative" if fmi_version == 2 else "providesDirectionalDerivatives"
+    return cs is not None and cs.get(flag, "false") == "true"
