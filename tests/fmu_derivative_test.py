@@ -246,3 +246,56 @@ def test_description_declares_derivatives_and_validates(robot, version):
     for out, deps in OUTPUT_DEPENDENCIES.items():
         assert by_name[out] == set(deps), out
     assert validate_fmu(path) == []
+
+
+# ---------------------------------------------------------------- the analysis' linearization
+LIN_CASES = [(s, v) for s in ("paper-position-only", "three-finger-position-only") for v in (2, 3)]
+
+
+@pytest.mark.parametrize("scenario,version", LIN_CASES)
+def test_linearize_controller_uses_the_fmu_derivatives_and_matches_its_fd_path(scenario, version):
+    """cosim.analysis: method auto takes the FMU's derivatives; D, the extra outputs' gains and
+    the integral terms agree with the finite-difference path (accurate to ~1e-9 of a row,
+    benchmarks/controller_derivative_bench.py) to 1e-7 of each row's largest entry."""
+    from cosim.analysis.controller_linearization import FmuController, linearize_controller
+    from cosim.analysis.operating_point import operating_point
+
+    op = operating_point(scenario, {"simulation.fmi_version": version, "controller.kI": 0.5})
+    try:
+        ctrl = FmuController(op.fmu, op.inputs(), ["tau", "f_int", "y_est", "yd_est"])
+        assert ctrl.provides_derivatives
+        tau_before = ctrl.get_output("tau")
+        a = linearize_controller(ctrl, op.t, op.scenario.macro_step)
+        b = linearize_controller(ctrl, op.t, op.scenario.macro_step, method="fd")
+        assert (a.method, b.method) == ("fmu", "fd")
+        assert np.array_equal(ctrl.get_output("tau"), tau_before)  # state restored
+
+        def close(x, y):
+            scale = np.max(np.abs(y), axis=1, keepdims=True) + 1e-12
+            return float(np.max(np.abs(x - y) / scale))
+
+        print(f"{scenario} FMI {version}: D fmu vs fd {close(a.D, b.D):.1e}")
+        assert close(a.D, b.D) < 1e-7
+        for o in ("f_int", "y_est", "yd_est"):
+            assert close(a.extra[o], b.extra[o]) < 1e-7, o
+        assert a.Cz.shape == b.Cz.shape == (a.D.shape[0], 1 if scenario.startswith("paper") else 3)
+        np.testing.assert_allclose(a.Cz, b.Cz, rtol=0, atol=1e-7 * np.abs(b.Cz).max())
+        np.testing.assert_allclose(a.Ez, b.Ez, rtol=0, atol=1e-7)
+        ctrl.free_states()
+    finally:
+        op.close()
+
+
+def test_controller_without_derivatives_falls_back_to_differences():
+    """A SampledController without input_jacobian (the toy) is linearized by differences;
+    asking for the FMU's derivatives then is a clear error."""
+    from linear_toys import ToyController
+
+    from cosim.analysis.controller_linearization import linearize_controller
+
+    c = ToyController()
+    assert linearize_controller(c, 0.0, 1e-3).method == "fd"
+    with pytest.raises(ValueError, match="no directional derivatives"):
+        linearize_controller(c, 0.0, 1e-3, method="fmu")
+    with pytest.raises(ValueError, match="method must be"):
+        linearize_controller(c, 0.0, 1e-3, method="exact")
