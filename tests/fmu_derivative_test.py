@@ -121,7 +121,7 @@ def test_derivatives_match_high_order_differences_of_the_sampled_map(robot, vers
         scale = np.max(np.abs(B), axis=1, keepdims=True) + 1e-12
         rel = np.max(np.abs(A - B) / scale)
         print(f"{robot} FMI {version}: max |D_fmu - D_8th| / row max = {rel:.2e}, max |D| = {np.max(np.abs(B)):.3g}")
-        assert rel < 1e-7
+        assert rel < 1e-9  # measured 1e-11 .. 2e-11 (law.h "Directional derivatives")
         # the operating point is not trivial: tau depends on all input groups
         k, tau_rows = 0, slice(0, d.size("tau"))
         for name in INPUTS:

@@ -68,6 +68,37 @@
  *   J rows are zero outside their column span (the contact's ancestors), J_hat rows
  *   outside the union of the spans E combines, M outside ancestor/descendant pairs.
  *   The Cholesky factor of Mo is cached in LawWork while Mo is unchanged.
+ *
+ * Directional derivatives (fmu_derivative.c, fmi2/fmi3GetDirectionalDerivative)
+ * -------------------------------------------------------------------------------
+ * - What: d y / d u of the sampled map y = law_step(u) at the instance's present state,
+ *   y the Real outputs the next doStep(t, h) publishes, u the Real inputs set before it
+ *   (q, qd, f, q_ref, y_ref, F_ref, f_int_ref); the servo integral, the grasp offsets and
+ *   the SVD / eigenvalue warm starts are those of the state (they are not inputs).  No
+ *   dependence on t or h.  docs/architecture.md "Directional derivatives".
+ * - How (the documented fallback, not forward mode): the law is written over double in
+ *   C99 (no operator overloading), so a dual-number compilation would mean rewriting every
+ *   arithmetic operation of law.c, law_pinv.c, eig_extremes.c, tree_ltl.c, linalg.c,
+ *   mat3.c and rbd.c, including the iterative SVD and eigenvalue code; judged not feasible
+ *   for this change.  Instead: central differences T(s) = (y(u + s e_j) - y(u - s e_j)) / 2s
+ *   per input element, s = 1e-3 max(1, |u_j|), at s, s/2, s/4, Richardson-extrapolated to
+ *   O(s^6): (16 R(s/2) - R(s)) / 15 with R(s) = (4 T(s/2) - T(s)) / 3.  Six law
+ *   evaluations per input element, each on a scratch copy of the Model made from the
+ *   instance (allocated at instantiation; no heap use in the call; the instance is not
+ *   touched).  A seed with several non-zero entries is the sum of seed_j times column j.
+ * - Measured accuracy (tests/fmu_derivative_test.py, against an independent 8th-order
+ *   stencil at step 4e-3 over perturbed doSteps): max |error| / (largest entry of the
+ *   output's row) = 2e-11 (two_arm_humanoid) and 1e-11 (three_finger_hand) over tau,
+ *   qdd_cmd, y_est, yd_est, F_est, dy, f_int w.r.t. all inputs; the test asserts < 1e-9.
+ *   The finite-difference path of cosim.analysis (relative step 1e-6, second order) is
+ *   off by 1.4e-9 / 6.5e-10 on the same measure (docs/stability.md).
+ * - Limits: the map is only piecewise smooth.  Across a switch of the explicit E's contact
+ *   pair (three fingers), of the Gram / SVD path, of the pseudoinverse damping or of torque
+ *   clipping within 1e-3 max(1, |u_j|) of the operating point, the result is a difference
+ *   quotient across the kink, not a derivative.  tau and q_dd* do not change at the E pair
+ *   switch (same null space, J_hat of full row rank), but jhat_sigma_min and jhat_cond jump
+ *   there (row scaling), so their derivatives near such a point are meaningless.
+ *   An infinite jhat_cond gives an error status.
  */
 #ifndef LAW_H
 #define LAW_H
