@@ -212,6 +212,8 @@ def test_bad_value_references_give_an_error_status(robot, version):
         if version == 3:
             with pytest.raises(FMICallException):  # nSensitivity wrong
                 d.fmu.getDirectionalDerivative(tau, q, [1.0] + [0.0] * (d.size("q") - 1), d.size("tau") - 1)
+            with pytest.raises(FMICallException):  # nSeed wrong (one seed for an array of nq)
+                d.fmu.getDirectionalDerivative(tau, q, [1.0], d.size("tau"))
         assert "unknown value reference 999999" in d.log_text()
         assert "is not a Real output" in d.log_text()
         d.step(H)
