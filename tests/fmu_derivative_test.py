@@ -190,45 +190,54 @@ def test_directional_derivative_is_linear_in_the_seed(robot, version):
         d.free()
 
 
+def _dd_call(d: Driver, unknowns: list[int], knowns: list[int], seed: list[float], n_sens: int) -> list[float]:
+    if d.version == 2:
+        return d.fmu.getDirectionalDerivative(unknowns, knowns, seed)
+    return d.fmu.getDirectionalDerivative(unknowns, knowns, seed, n_sens)
+
+
 @pytest.mark.parametrize("robot,version", CASES)
 def test_bad_value_references_give_an_error_status(robot, version):
     """Unknown references, an input as unknown, an output as known, an Integer output, time,
-    a wrong nSensitivity, and a call before initialization: error status, logged, no crash,
-    and the instance keeps working."""
-    d = _operating_point(robot, version)
-    try:
-        tau, q = d.vr("tau"), d.vr("q")
-        bad = [([999999], q[:1]), (q[:1], q[:1]), (tau[:1], tau[:1]), (d.vr("jhat_rank"), q[:1])]
-        if version == 3:
-            bad.append(([0], q[:1]))
-        for unk, kn in bad:
-            seed = [1.0] * (1 if version == 2 else d.size("q") if kn == q[:1] else 1)
-            n = None if version == 2 else max(1, d.size("tau") if unk == tau[:1] else 1)
+    a wrong nSeed / nSensitivity, and a call before initialization: an error status and a
+    log message naming the problem, no crash; a state saved before the call restores a
+    working instance (also where an error status makes the instance unusable)."""
+    probe = _operating_point(robot, version)
+    nq, ntau = probe.size("q"), probe.size("tau")
+    tau, q, rank = probe.vr("tau"), probe.vr("q"), probe.vr("jhat_rank")
+    probe.free()
+    seed_q = [1.0] if version == 2 else [1.0] + [0.0] * (nq - 1)
+    n_tau = 1 if version == 2 else ntau
+    cases = [
+        ("unknown value reference 999999", [999999], q[:1], seed_q, 1),
+        ("is not a Real output", q[:1], q[:1], seed_q, nq if version == 3 else 1),
+        ("is not a Real input", tau[:1], tau[:1], [1.0] * (1 if version == 2 else ntau), n_tau),
+        ("is not a Real output", rank, q[:1], seed_q, 1),
+    ]
+    if version == 3:
+        cases += [
+            ("unknown value reference 0", [0], q[:1], seed_q, 1),
+            ("nSensitivity", tau, q[:1], seed_q, ntau - 1),
+            ("nSeed", tau, q[:1], [1.0], ntau),
+        ]
+    for message, unk, kn, seed, n in cases:
+        d = _operating_point(robot, version)
+        try:
+            s0 = _get_state(d)
             with pytest.raises(FMICallException):
-                if version == 2:
-                    d.fmu.getDirectionalDerivative(unk, kn, seed)
-                else:
-                    d.fmu.getDirectionalDerivative(unk, kn, seed, n)
-        if version == 3:
-            with pytest.raises(FMICallException):  # nSensitivity wrong
-                d.fmu.getDirectionalDerivative(tau, q, [1.0] + [0.0] * (d.size("q") - 1), d.size("tau") - 1)
-            with pytest.raises(FMICallException):  # nSeed wrong (one seed for an array of nq)
-                d.fmu.getDirectionalDerivative(tau, q, [1.0], d.size("tau"))
-        assert "unknown value reference 999999" in d.log_text()
-        assert "is not a Real output" in d.log_text()
-        d.step(H)
-        assert np.all(np.isfinite(d.get("tau")))
-        assert np.all(np.isfinite(fmu_jacobian(d, ["tau"], ["qd"])))
-    finally:
-        d.free()
+                _dd_call(d, unk, kn, seed, n)
+            assert message in d.log_text(), (message, d.log_text())
+            _set_state(d, s0)
+            d.step(H)
+            assert np.all(np.isfinite(d.get("tau")))
+        finally:
+            d.free()
     e = Driver(robot, version)
     try:
         e.enter_init()
         with pytest.raises(FMICallException):
-            if version == 2:
-                e.fmu.getDirectionalDerivative(e.vr("tau")[:1], e.vr("q")[:1], [1.0])
-            else:
-                e.fmu.getDirectionalDerivative(e.vr("tau"), e.vr("q"), [1.0] * e.size("q"), e.size("tau"))
+            _dd_call(e, e.vr("tau")[:1] if version == 2 else e.vr("tau"), e.vr("q")[:1],
+                     [1.0] if version == 2 else [1.0] * e.size("q"), n_tau)
     finally:
         e.free()
 
