@@ -5,6 +5,11 @@ hand-written sources in ``c/``; :func:`compile_sources` compiles a set of them i
 library and :func:`compile_library` does both (used by the FMU packaging and, without the
 FMI wrappers, by the tests, which call the C functions through ctypes).
 
+The FMU carries binaries for several platforms (:data:`PLATFORMS`): the host's own is
+compiled with the host's C compiler (:func:`compile_sources`), the others are
+cross-compiled with the CMake build (``c/CMakeLists.txt``) and a toolchain file of
+``c/cmake/`` (:func:`cross_compile`); :func:`platform_unavailable` says why one cannot be
+built here (missing cross compiler or cmake).
 
 The hand-written sources come from ``c/`` unless a function is given another directory
 (``c_dir``), e.g. the tests build every FMU of a session from one snapshot of ``c/``.
@@ -12,9 +17,12 @@ The hand-written sources come from ``c/`` unless a function is given another dir
 from __future__ import annotations
 
 import os
+import platform
 import shutil
 import subprocess
 import sys
+import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -24,7 +32,8 @@ from .codegen import write_model_vars, write_robot_data
 from .model_description import fmu_info_header, model_description
 from .sources import CMAKE_FILE, CORE_SOURCES, GENERATED_SOURCES, TEST_FILES, TEST_SOURCES, fmi_wrapper_sources
 
-__all__ = ["C_DIR", "CFLAGS", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "generate_sources", "compile_sources", "compile_library",
+__all__ = ["C_DIR", "CMAKE_DIR", "CFLAGS", "Platform", "PLATFORMS", "native_platform", "platform_unavailable",
+           "cross_compile", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
@@ -32,8 +41,95 @@ CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpe
                            "-fvisibility=hidden")
 
 
+#: CMake toolchain files of the cross builds (not shipped in the FMU).
+CMAKE_DIR = C_DIR / "cmake"
+
+
 class BuildError(RuntimeError):
     """The C compiler failed; the message holds its command line and output."""
+
+
+@dataclass(frozen=True)
+class Platform:
+    """A target platform of the FMU's binaries.
+
+    Attributes
+    ----------
+    name : str
+        FMI 3 platform tuple, also the FMI 3 ``binaries/`` folder (``x86_64-windows``).
+    fmi2_folder : str or None
+        FMI 2 ``binaries/`` folder (``win64``); None where FMI 2.0 defines none (aarch64):
+        such a binary goes into the FMI 3 FMU only.
+    ext : str
+        Shared library suffix (``.dll``, ``.so``, ``.dylib``).
+    compiler : str
+        C compiler executable of the cross build (looked up on the PATH).
+    toolchain : str or None
+        CMake toolchain file in :data:`CMAKE_DIR` for the cross build; None: this platform
+        can only be built natively.
+    """
+
+    name: str
+    fmi2_folder: str | None
+    ext: str
+    compiler: str
+    toolchain: str | None
+
+    def folder(self, fmi_version: int) -> str | None:
+        """``binaries/`` subfolder for FMI ``fmi_version`` (None: no FMI 2 folder)."""
+        return self.fmi2_folder if fmi_version == 2 else self.name
+
+
+#: Platforms the FMU can carry, by FMI 3 platform tuple.  FMI 2.0 names only win32/win64,
+#: linux32/linux64 and darwin32/darwin64 (x86 only), so aarch64-linux is FMI 3 only.
+PLATFORMS: dict[str, Platform] = {
+    "x86_64-linux": Platform("x86_64-linux", "linux64", ".so", "x86_64-linux-gnu-gcc", None),
+    "x86_64-windows": Platform("x86_64-windows", "win64", ".dll", "x86_64-w64-mingw32-gcc",
+                               "toolchain-mingw64.cmake"),
+    "aarch64-linux": Platform("aarch64-linux", None, ".so", "aarch64-linux-gnu-gcc", "toolchain-aarch64-linux.cmake"),
+}
+
+
+def native_platform() -> Platform:
+    """The platform this Python runs on (its binary is built with the host's C compiler)."""
+    machine = platform.machine().lower()
+    arch = {"amd64": "x86_64", "x86_64": "x86_64", "arm64": "aarch64", "aarch64": "aarch64",
+            "i386": "x86", "i686": "x86"}.get(machine, machine)
+    system = {"linux": "linux", "darwin": "darwin", "win32": "windows"}.get(sys.platform, sys.platform)
+    name = f"{arch}-{system}"
+    if name in PLATFORMS:
+        return PLATFORMS[name]
+    ext = {"linux": ".so", "darwin": ".dylib", "windows": ".dll"}.get(system, ".so")
+    bits = "32" if arch == "x86" else "64"
+    fmi2 = {"windows": "win", "darwin": "darwin", "linux": "linux"}.get(system, system) + bits
+    return Platform(name, fmi2 if arch in ("x86", "x86_64") else None, ext, "cc", None)
+
+
+def platform_unavailable(name: str) -> str | None:
+    """Why the binary of platform ``name`` cannot be built on this machine (None: it can).
+
+    Raises
+    ------
+    ValueError
+        ``name`` is not a known platform.
+    """
+    native = native_platform()
+    if name == native.name:
+        try:
+            _compiler()
+        except BuildError as exc:
+            return str(exc)
+        return None
+    if name not in PLATFORMS:
+        raise ValueError(f"unknown platform {name!r}: choose from {', '.join(PLATFORMS)}")
+    p = PLATFORMS[name]
+    if p.toolchain is None:
+        return f"no cross toolchain file for {name} (built only on {name} itself)"
+    if not shutil.which(p.compiler):
+        return f"cross compiler {p.compiler} not found"
+    if not shutil.which("cmake"):
+        return "cmake not found (the cross builds use c/CMakeLists.txt)"
+    return None
 
 
 def fmi_include_dir(version: int) -> Path:
@@ -115,6 +211,52 @@ def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_ver
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise BuildError(f"C compilation failed ({' '.join(cmd)}):\n{res.stdout}{res.stderr}")
+    return out_path
+
+
+def cross_compile(src_dir: Path, fmi_version: int, out_path: Path, target: Platform) -> Path:
+    """Cross-compile the FMI ``fmi_version`` library of an FMU's ``sources/`` for ``target``.
+
+    Runs the CMake build shipped in ``src_dir`` (``CMakeLists.txt``, which reads the
+    generated files and ``fmu_info.h`` from there) with ``target``'s toolchain file from
+    :data:`CMAKE_DIR`, and copies the library to ``out_path``.
+
+    Parameters
+    ----------
+    src_dir
+        A generated ``sources/`` folder (:func:`generate_sources` with ``fmi_version``).
+    fmi_version
+        2 or 3.
+    out_path
+        Where to put ``<modelIdentifier><ext>``.
+    target
+        A platform of :data:`PLATFORMS` with a toolchain file.
+
+    Raises
+    ------
+    BuildError
+        Missing tool (:func:`platform_unavailable`) or a failed configure / build, with the
+        command and its output.
+    """
+    reason = platform_unavailable(target.name)
+    if reason is not None or target.toolchain is None:
+        raise BuildError(f"cannot build the {target.name} binary: {reason or 'no toolchain file'}")
+    src_dir, out_path = Path(src_dir), Path(out_path)
+    cmake = shutil.which("cmake") or "cmake"
+    with tempfile.TemporaryDirectory(prefix=f"build-{target.name}-") as build:
+        configure = [cmake, "-S", str(src_dir), "-B", build,
+                     f"-DCMAKE_TOOLCHAIN_FILE={CMAKE_DIR / target.toolchain}",
+                     f"-DFMI_HEADERS={fmi_include_dir(fmi_version)}", f"-DFMI_VERSIONS={fmi_version}"]
+        for cmd in (configure, [cmake, "--build", build, "--target", f"fmi{fmi_version}"]):
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                raise BuildError(f"{target.name} cross build failed ({' '.join(cmd)}):\n{res.stdout}{res.stderr}")
+        libs = [p for p in Path(build).glob(f"*{target.ext}") if p.is_file()]
+        if len(libs) != 1:
+            raise BuildError(f"{target.name} cross build: expected one {target.ext} in {build}, found "
+                             f"{[p.name for p in libs]}")
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(libs[0], out_path)
     return out_path
 
 

@@ -5,7 +5,10 @@ An FMU built by :func:`build_fmu` is a zip archive holding
 * ``modelDescription.xml`` (:mod:`fmu_controller.model_description`),
 * ``binaries/<platform>/<modelIdentifier>.so`` compiled from exactly the files in
   ``sources/`` (``-std=c99 -Wall -Wextra -Wpedantic -Werror``, hidden visibility except the
-  FMI functions, only libc and libm),
+  FMI functions, only libc and libm): the host's platform, plus, when asked for
+  (``platforms``), the cross-compiled ones of :data:`fmu_controller.build.PLATFORMS`
+  (``win64`` / ``x86_64-windows`` ``.dll``, ``aarch64-linux`` ``.so`` in FMI 3 only);
+  :func:`plan_platforms` picks those whose compiler is installed and says why others are not,
 * ``sources/``: every C file and header needed to rebuild the binary, including the
   generated ``robot_data.*``, ``model_vars.*`` and ``fmu_info.h`` (FMI 2 lists the ``.c``
   files in ``SourceFiles``; FMI 3 ships ``sources/buildDescription.xml``),
@@ -19,9 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-import platform
 import shutil
-import sys
 import tempfile
 import zipfile
 from pathlib import Path
@@ -29,11 +30,13 @@ from typing import Iterable, Sequence
 
 from robot_model.urdf import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
-from .build import BuildError, compile_sources, generate_sources
+from .build import (PLATFORMS, BuildError, compile_sources, cross_compile, generate_sources, native_platform,
+                    platform_unavailable)
 from .model_description import build_description, model_description, model_identifier
 from .sources import CMAKE_FILE, source_files
 
-__all__ = ["FMUS_DIR", "CACHE_ENV", "platform_folder", "build_fmu", "build_fmus", "fmu_path", "available_robots"]
+__all__ = ["FMUS_DIR", "CACHE_ENV", "platform_folder", "plan_platforms", "fmu_platforms", "build_fmu", "build_fmus",
+           "fmu_path", "available_robots"]
 
 #: Prebuilt FMUs installed with the package (``pip install`` builds them here).
 FMUS_DIR = Path(__file__).resolve().parent / "fmus"
@@ -44,18 +47,86 @@ _ZIP_DATE = (2020, 1, 1, 0, 0, 0)  # fixed timestamps: identical inputs give ide
 
 
 def platform_folder(fmi_version: int) -> tuple[str, str]:
-    """``(binaries subfolder, shared library suffix)`` of this platform for FMI 2 or 3."""
-    machine = platform.machine().lower()
-    arch = {"amd64": "x86_64", "x86_64": "x86_64", "arm64": "aarch64", "aarch64": "aarch64",
-            "i386": "x86", "i686": "x86"}.get(machine, machine)
-    system = {"linux": "linux", "darwin": "darwin", "win32": "windows"}.get(sys.platform, sys.platform)
-    ext = {"linux": ".so", "darwin": ".dylib", "windows": ".dll"}.get(system, ".so")
-    if fmi_version == 2:
-        bits = "32" if arch == "x86" else "64"
-        return {"windows": "win", "darwin": "darwin", "linux": "linux"}.get(system, system) + bits, ext
+    """``(binaries subfolder, shared library suffix)`` of this platform for FMI 2 or 3.
+
+    For FMI 2 on a host without a standard FMI 2 folder (aarch64) this is fmpy's choice,
+    ``<system>64``, so that the host's own tools find the native binary.
+    """
+    if fmi_version not in (2, 3):
+        raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+    native = native_platform()
     if fmi_version == 3:
-        return f"{arch}-{system}", ext
-    raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+        return native.name, native.ext
+    if native.fmi2_folder is not None:
+        return native.fmi2_folder, native.ext
+    system = native.name.split("-", 1)[1]
+    return {"windows": "win", "darwin": "darwin", "linux": "linux"}.get(system, system) + "64", native.ext
+
+
+def plan_platforms(spec: str | Sequence[str] | None = None) -> tuple[list[str], dict[str, str]]:
+    """Which platforms to build: ``(platforms, skipped)``, skipped mapping a name to the reason.
+
+    Parameters
+    ----------
+    spec
+        None or ``"auto"``: the host's platform and every platform of
+        :data:`~fmu_controller.build.PLATFORMS` whose cross compiler is found (the others
+        are returned in ``skipped`` with the reason); ``"native"``: the host's only;
+        ``"all"``: every platform, each required; a comma-separated string or a sequence of
+        platform tuples (``"x86_64-windows,aarch64-linux"``): those, each required (the
+        host's is always built, since the package's own tools load it).
+
+    Raises
+    ------
+    ValueError
+        An unknown platform name.
+    fmu_controller.build.BuildError
+        A required platform cannot be built here (the message names it and why).
+    """
+    native = native_platform().name
+    if spec is None or spec == "auto":
+        wanted, required = [native, *PLATFORMS], False
+    elif spec == "native":
+        wanted, required = [native], True
+    elif spec == "all":
+        wanted, required = [native, *PLATFORMS], True
+    else:
+        names = [n.strip() for n in (spec.split(",") if isinstance(spec, str) else spec) if n.strip()]
+        unknown = [n for n in names if n not in PLATFORMS and n != native]
+        if unknown:
+            raise ValueError(f"unknown platform(s) {', '.join(unknown)}: choose from all, native, auto or "
+                             f"{', '.join(PLATFORMS)}")
+        wanted, required = [native, *names], True
+    chosen: list[str] = []
+    skipped: dict[str, str] = {}
+    for name in dict.fromkeys(wanted):
+        reason = platform_unavailable(name)
+        if reason is None:
+            chosen.append(name)
+        else:
+            skipped[name] = reason
+    if required and skipped:
+        raise BuildError("cannot build the binaries for " + "; ".join(f"{n}: {r}" for n, r in skipped.items()))
+    return chosen, skipped
+
+
+def fmu_platforms(platforms: Sequence[str], fmi_version: int) -> list[tuple[str, str, str]]:
+    """``(platform, binaries folder, library suffix)`` of ``platforms`` in an FMI ``fmi_version`` FMU.
+
+    The host's platform uses :func:`platform_folder`; a platform without a folder in that
+    FMI version (aarch64-linux in FMI 2), or whose folder is the host's, is left out.
+    """
+    native = native_platform().name
+    folder, ext = platform_folder(fmi_version)
+    out = [(native, folder, ext)]
+    for name in dict.fromkeys(platforms):
+        if name == native:
+            continue
+        p = PLATFORMS[name]
+        f = p.folder(fmi_version)
+        if f is not None and f != folder:
+            out.append((name, f, p.ext))
+    return out
 
 
 def available_robots() -> list[str]:
@@ -101,7 +172,7 @@ def _add(zf: zipfile.ZipFile, arcname: str, data: bytes, executable: bool = Fals
 
 
 def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | str,
-              c_dir: Path | None = None) -> Path:
+              c_dir: Path | None = None, platforms: Sequence[str] = ()) -> Path:
     """Build ``<out_dir>/<robot>_fmi<version>.fmu`` and return its path.
 
     Parameters
@@ -115,6 +186,10 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
     c_dir
         Directory of the hand-written C files (default: the package's ``c/``), e.g. a
         snapshot of it taken by the tests.
+    platforms
+        Platforms whose binaries the FMU carries besides the host's (names of
+        :data:`~fmu_controller.build.PLATFORMS`, e.g. from :func:`plan_platforms`); one
+        without a folder in this FMI version is left out (:func:`fmu_platforms`).
 
     Raises
     ------
@@ -129,15 +204,23 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
     ident = model_identifier(model, fmi_version)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    folder, ext = platform_folder(fmi_version)
+    targets = fmu_platforms(platforms, fmi_version)
     with tempfile.TemporaryDirectory(prefix=f"{ident}_") as tmp:
         src = Path(tmp) / "sources"
         xml, names = _stage(model, fmi_version, src, c_dir)
-        lib = compile_sources(src, source_files(fmi_version), Path(tmp) / f"{ident}{ext}", fmi_version)
+        libs = []
+        for name, folder, ext in targets:
+            out = Path(tmp) / name / f"{ident}{ext}"
+            if name == targets[0][0]:  # the host's, with the host's compiler
+                compile_sources(src, source_files(fmi_version), out, fmi_version)
+            else:
+                cross_compile(src, fmi_version, out, PLATFORMS[name])
+            libs.append((f"binaries/{folder}/{ident}{ext}", out))
         tmp_fmu = Path(tmp) / f"{ident}.fmu"
         with zipfile.ZipFile(tmp_fmu, "w") as zf:
             _add(zf, "modelDescription.xml", xml.encode())
-            _add(zf, f"binaries/{folder}/{ident}{ext}", lib.read_bytes(), executable=True)
+            for arcname, lib in libs:
+                _add(zf, arcname, lib.read_bytes(), executable=True)
             for n in names:
                 _add(zf, f"sources/{n}", (src / n).read_bytes())
             _add(zf, "resources/build_info.txt", (_build_hash(xml, src, names) + "\n").encode())
@@ -156,10 +239,14 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
 
 
 def build_fmus(out_dir: Path | str, robots: Iterable[RobotModel | str | Path] | None = None,
-               fmi_versions: Sequence[int] = (2, 3)) -> list[Path]:
-    """Build the FMUs of ``robots`` (default: every shipped robot) for each FMI version."""
+               fmi_versions: Sequence[int] = (2, 3), platforms: Sequence[str] = ()) -> list[Path]:
+    """Build the FMUs of ``robots`` (default: every shipped robot) for each FMI version.
+
+    ``platforms`` as in :func:`build_fmu` (e.g. the first item of :func:`plan_platforms`,
+    whose second names what was skipped).
+    """
     robots = list(robots) if robots is not None else available_robots()
-    return [build_fmu(r, v, out_dir) for r in robots for v in fmi_versions]
+    return [build_fmu(r, v, out_dir, platforms=platforms) for r in robots for v in fmi_versions]
 
 
 def _current_hash(model: RobotModel, fmi_version: int) -> str:
