@@ -37,8 +37,10 @@ __all__ = ["C_DIR", "CMAKE_DIR", "CFLAGS", "Platform", "PLATFORMS", "native_plat
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
 C_DIR = Path(__file__).resolve().parent / "c"
-CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
-                           "-fvisibility=hidden")
+#: ``-ffp-contract=off``: no fused multiply-add contraction (GCC's default in ISO C mode, not
+#: clang's), so that the aarch64 binary gives the x86_64 one's results bit for bit.
+CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
+                           "-Werror", "-fvisibility=hidden")
 
 
 #: CMake toolchain files of the cross builds (not shipped in the FMU).

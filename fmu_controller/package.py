@@ -23,10 +23,11 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import sys
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 from robot_model.urdf import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
@@ -239,14 +240,34 @@ def build_fmu(robot: RobotModel | str | Path, fmi_version: int, out_dir: Path | 
 
 
 def build_fmus(out_dir: Path | str, robots: Iterable[RobotModel | str | Path] | None = None,
-               fmi_versions: Sequence[int] = (2, 3), platforms: Sequence[str] = ()) -> list[Path]:
+               fmi_versions: Sequence[int] = (2, 3), platforms: str | Sequence[str] | None = None,
+               report: Callable[[str], None] | None = None) -> list[Path]:
     """Build the FMUs of ``robots`` (default: every shipped robot) for each FMI version.
 
-    ``platforms`` as in :func:`build_fmu` (e.g. the first item of :func:`plan_platforms`,
-    whose second names what was skipped).
+    Parameters
+    ----------
+    out_dir, robots, fmi_versions
+        Where, which robots, which FMI versions.
+    platforms
+        As ``spec`` of :func:`plan_platforms`; default: the host's and every platform whose
+        cross compiler is found (``setup.py``'s install hook: a machine with only ``cc``
+        gets the native binaries and the message naming what was skipped).
+    report
+        Called with one line per platform not built (the reason) and one naming the
+        platforms built; default: print to stderr.
+
+    Returns
+    -------
+    list of Path
+        The FMUs.
     """
+    say = report or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    chosen, skipped = plan_platforms(platforms)
+    for name, reason in skipped.items():
+        say(f"fmu_controller: not built for {name}: {reason}")
+    say(f"fmu_controller: FMU binaries for {', '.join(chosen)}")
     robots = list(robots) if robots is not None else available_robots()
-    return [build_fmu(r, v, out_dir, platforms=platforms) for r in robots for v in fmi_versions]
+    return [build_fmu(r, v, out_dir, platforms=chosen) for r in robots for v in fmi_versions]
 
 
 def _current_hash(model: RobotModel, fmi_version: int) -> str:

@@ -7,9 +7,9 @@
 * Smoke tests: ``tests/smoke/fmu_smoke_driver.c``, compiled natively, with MinGW (run under
   wine) and with aarch64-linux-gnu-gcc (run under ``qemu-aarch64 -L /usr/aarch64-linux-gnu``),
   loads each binary, sets the start inputs, runs ``STEPS`` doSteps and prints every output.
-  The native driver's ``tau`` equals fmpy's (a second master) bit for bit; each cross
-  binary's outputs are compared with the native binary's (bitwise for aarch64, see
-  ``test_cross_binaries_match_the_native_one`` for Windows).
+  The native driver's ``tau`` equals fmpy's (a second master) bit for bit, and each cross
+  binary's ``tau`` equals the native binary's bit for bit (``tests/smoke/compare_platforms.py``
+  measures the difference over more steps and without ``-ffp-contract=off``).
 
 The cross tools (``x86_64-w64-mingw32-gcc``, ``aarch64-linux-gnu-gcc``, ``cmake``,
 ``wine``, ``qemu-aarch64``) are installed by ``.ci/run``: a missing one fails these tests, it
@@ -41,10 +41,6 @@ EXPECTED_BINARIES = {
     2: {"binaries/linux64", "binaries/win64"},
     3: {"binaries/x86_64-linux", "binaries/x86_64-windows", "binaries/aarch64-linux"},
 }
-#: relative tolerance of the Windows binary against the Linux one: msvcrt.dll's libm (sin,
-#: cos, atan2, ...) is not glibc's and may round the last bit differently; the measured
-#: difference is documented in docs/architecture.md "Platforms".
-WINDOWS_RTOL = 1e-12
 
 
 def _tool(*names: str) -> str:
@@ -62,19 +58,16 @@ def _run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
     return res
 
 
-@pytest.fixture(scope="module")
-def fmus(tmp_path_factory) -> dict[int, Path]:
+def build_all_platforms(out: Path, c_dir: Path | None = C_SNAPSHOT) -> dict[int, Path]:
     """The FMI 2 and FMI 3 FMUs of ROBOT with every platform (each required)."""
     platforms, skipped = plan_platforms("all")
     assert not skipped
-    out = tmp_path_factory.mktemp("xplat")
-    return {v: build_fmu(ROBOT, v, out, c_dir=C_SNAPSHOT, platforms=platforms) for v in (2, 3)}
+    return {v: build_fmu(ROBOT, v, out, c_dir=c_dir, platforms=platforms) for v in (2, 3)}
 
 
-@pytest.fixture(scope="module")
-def drivers(tmp_path_factory) -> dict[str, list[str]]:
-    """Command prefix running the smoke driver built for each platform."""
-    d = tmp_path_factory.mktemp("smoke")
+def build_drivers(d: Path) -> dict[str, list[str]]:
+    """Build the smoke driver for each platform in ``d``; return the command prefix running it."""
+    d.mkdir(parents=True, exist_ok=True)
     inc = ["-I", str(fmi_include_dir(2))]
     flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
     native = d / "driver"
@@ -88,6 +81,16 @@ def drivers(tmp_path_factory) -> dict[str, list[str]]:
         "x86_64-windows": [_tool("wine64", "/usr/lib/wine/wine64", "wine"), str(win)],
         "aarch64-linux": [_tool("qemu-aarch64", "qemu-aarch64-static"), "-L", "/usr/aarch64-linux-gnu", str(arm)],
     }
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory) -> dict[int, Path]:
+    return build_all_platforms(tmp_path_factory.mktemp("xplat"))
+
+
+@pytest.fixture(scope="module")
+def drivers(tmp_path_factory) -> dict[str, list[str]]:
+    return build_drivers(tmp_path_factory.mktemp("smoke"))
 
 
 def _bits(x: float) -> str:
@@ -110,7 +113,7 @@ def _layout(unzipdir: Path, version: int) -> tuple[str, dict[str, tuple[list[int
     return token, out
 
 
-def _smoke(prefix: list[str], lib: Path, unzipdir: Path, version: int, lib_arg: str | None = None,
+def run_smoke(prefix: list[str], lib: Path, unzipdir: Path, version: int, lib_arg: str | None = None,
            env: dict | None = None) -> dict[int, list[float]]:
     """Run the driver; return {step: tau values}."""
     token, layout = _layout(unzipdir, version)
@@ -222,13 +225,13 @@ def test_native_driver_matches_fmpy(fmus, drivers, version, tmp_path):
     x = _extract(fmus[version], tmp_path / "x")
     native = native_platform()
     folder = native.folder(version) if version == 3 else "linux64"
-    smoke = _smoke(drivers[native.name], _lib(x, folder, version, native.ext), x, version)
+    smoke = run_smoke(drivers[native.name], _lib(x, folder, version, native.ext), x, version)
     ref = _fmpy_tau(x, version)
     assert smoke == ref
     assert any(abs(v) > 1e-3 for v in smoke[STEPS])  # a live output, not zeros
 
 
-def _wine_env(tmp: Path) -> dict:
+def wine_env() -> dict:
     env = dict(os.environ)
     env.setdefault("WINEPREFIX", str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "fmu_wine"))
     env.update(WINEDEBUG="-all", WINEDLLOVERRIDES="mscoree,mshtml=")
@@ -239,16 +242,48 @@ def _wine_env(tmp: Path) -> dict:
 def test_cross_binaries_match_the_native_one(fmus, drivers, version, tmp_path):
     x = _extract(fmus[version], tmp_path / "x")
     native = native_platform()
-    ref = _smoke(drivers[native.name], _lib(x, "linux64" if version == 2 else native.name, version, native.ext),
+    ref = run_smoke(drivers[native.name], _lib(x, "linux64" if version == 2 else native.name, version, native.ext),
                  x, version)
     # Windows (wine): the DLL from the FMU, by its Windows path (wine maps / to Z:)
     win = _lib(x, "win64" if version == 2 else "x86_64-windows", version, ".dll")
-    got = _smoke(drivers["x86_64-windows"], win, x, version, lib_arg="Z:" + str(win).replace("/", "\\"),
-                 env=_wine_env(tmp_path))
-    a, b = np.array([got[k] for k in sorted(got)]), np.array([ref[k] for k in sorted(ref)])
-    np.testing.assert_allclose(a, b, rtol=WINDOWS_RTOL, atol=1e-12 * np.abs(b).max())
-    # aarch64 (qemu): FMI 3 only
+    got = run_smoke(drivers["x86_64-windows"], win, x, version, lib_arg="Z:" + str(win).replace("/", "\\"),
+                 env=wine_env())
+    # bitwise: the DLL's libm is MinGW-w64's, linked statically (it imports no maths from
+    # msvcrt.dll), so the bits are those of real Windows too
+    assert got == ref
+    # aarch64 (qemu): FMI 3 only; -ffp-contract=off (no FMA), glibc's libm on both
     if version == 3:
         arm = _lib(x, "aarch64-linux", version, ".so")
-        got = _smoke(drivers["aarch64-linux"], arm, x, version)
-        assert got == ref  # -std=c99 turns FMA contraction off; glibc's libm on both
+        assert run_smoke(drivers["aarch64-linux"], arm, x, version) == ref
+
+
+def test_windows_dll_takes_no_maths_from_msvcrt(fmus, tmp_path):
+    """The DLL's libm is MinGW-w64's, linked in: real Windows runs the same maths as wine."""
+    x = _extract(fmus[3], tmp_path / "x")
+    dll = _lib(x, "x86_64-windows", 3, ".dll")
+    dump = _run([_tool("x86_64-w64-mingw32-objdump"), "-p", str(dll)]).stdout
+    dlls = {line.split(":", 1)[1].strip().lower() for line in dump.splitlines() if "DLL Name:" in line}
+    assert dlls == {"kernel32.dll", "msvcrt.dll"}
+    imported = set(dump.split("DLL Name: msvcrt.dll", 1)[1].split())
+    maths = {"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sqrt", "exp", "log", "pow", "fabs", "hypot"}
+    assert not imported & maths
+
+
+def test_install_hook_with_only_cc_builds_native_and_names_the_rest(monkeypatch, tmp_path):
+    """setup.py's hook (build_fmus) on a machine with only ``cc``: no cross compiler, no cmake."""
+    import fmu_controller.build as build  # noqa: PLC0415
+
+    real_which = shutil.which
+    hidden = {p.compiler for p in PLATFORMS.values()} | {"cmake"}
+    monkeypatch.setattr(build.shutil, "which", lambda name, *a, **k: None if name in hidden else real_which(name, *a, **k))
+    lines: list[str] = []
+    from fmu_controller.package import build_fmus  # noqa: PLC0415
+    paths = build_fmus(tmp_path, robots=[ROBOT], fmi_versions=(3,), report=lines.append)
+    assert lines == [
+        "fmu_controller: not built for x86_64-windows: cross compiler x86_64-w64-mingw32-gcc not found",
+        "fmu_controller: not built for aarch64-linux: cross compiler aarch64-linux-gnu-gcc not found",
+        f"fmu_controller: FMU binaries for {native_platform().name}",
+    ]
+    with zipfile.ZipFile(paths[0]) as zf:
+        assert [n for n in zf.namelist() if n.startswith("binaries/")] == [
+            f"binaries/{native_platform().name}/{ROBOT}_fmi3{native_platform().ext}"]

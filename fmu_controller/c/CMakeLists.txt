@@ -1,8 +1,9 @@
 # CMake build of the controller's C core and its FMI 2 / FMI 3 shared libraries, without
 # Python (docs/architecture.md "Building the C code without Python").
 #
-# The same flags as fmu_controller/build.py (CFLAGS): -std=c99 -O2 -fPIC -Wall -Wextra
-# -Wpedantic -Werror -fvisibility=hidden (only the FMI functions are exported).
+# The same flags as fmu_controller/build.py (CFLAGS): -std=c99 -O2 -fPIC -ffp-contract=off
+# -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden (only the FMI functions are exported;
+# no FMA contraction, so that every platform gives the same bits).
 #
 #   cmake -S <this dir> -B build -DFMI_HEADERS=<dir of fmi2Functions.h / fmi3Functions.h>
 #         [-DGENERATED_DIR=<dir>] [-DFMI_VERSIONS="2;3"]
@@ -49,7 +50,7 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 function(controller_flags target)
   # -O2 last, so that it wins over a build type's optimisation flags
-  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Werror -O2)
+  target_compile_options(${target} PRIVATE -ffp-contract=off -Wall -Wextra -Wpedantic -Werror -O2)
   if(WIN32)
     # PE has no ELF visibility: fmu_common.h's __attribute__((visibility("hidden"))) is
     # ignored with a warning there (exports are the FMI headers' dllexport); keep it a warning
