@@ -287,3 +287,10 @@ def test_install_hook_with_only_cc_builds_native_and_names_the_rest(monkeypatch,
     with zipfile.ZipFile(paths[0]) as zf:
         assert [n for n in zf.namelist() if n.startswith("binaries/")] == [
             f"binaries/{native_platform().name}/{ROBOT}_fmi3{native_platform().ext}"]
+
+
+def test_multi_platform_fmu_is_reproducible(fmus, tmp_path):
+    """Rebuilding gives the same archive byte for byte (no link time stamp in the DLL)."""
+    platforms, _ = plan_platforms("all")
+    again = build_fmu(ROBOT, 3, tmp_path, c_dir=C_SNAPSHOT, platforms=platforms)
+    assert again.read_bytes() == fmus[3].read_bytes()
