@@ -16,9 +16,8 @@ import argparse
 import sys
 from typing import Sequence
 
-from . import package
 from .build import PLATFORMS, BuildError
-from .package import available_robots, plan_platforms
+from .package import available_robots, build_fmu, plan_platforms
 
 __all__ = ["main"]
 
@@ -64,7 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for robot in robots:
         for version in args.fmi:
             try:
-                path = package.build_fmu(robot, version, args.out, platforms=platforms)
+                path = build_fmu(robot, version, args.out, platforms=platforms)
             except ValueError as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2

@@ -174,7 +174,7 @@ def test_plan_names_unknown_and_missing_platforms(monkeypatch):
 def test_cli_names_skipped_platforms(monkeypatch, tmp_path, capsys):
     monkeypatch.setenv("PATH", "/nonexistent")
     monkeypatch.setenv("CC", shutil.which("cc") or "cc")
-    monkeypatch.setattr("fmu_controller.package.build_fmu", lambda *a, **k: tmp_path / "x.fmu")
+    monkeypatch.setattr(cli, "build_fmu", lambda *a, **k: tmp_path / "x.fmu")
     assert cli.main(["build", "--out", str(tmp_path), "--robot", ROBOT]) == 0
     err = capsys.readouterr().err
     assert "not built for x86_64-windows: cross compiler x86_64-w64-mingw32-gcc not found" in err

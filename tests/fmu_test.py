@@ -250,7 +250,8 @@ def test_cli_default_builds_every_shipped_robot_for_fmi2_and_fmi3(tmp_path, monk
     import fmu_controller.__main__ as cli
 
     calls = []
-    monkeypatch.setattr(cli, "build_fmu", lambda r, v, out: calls.append((r, v)) or Path(out) / f"{r}_fmi{v}.fmu")
+    monkeypatch.setattr(cli, "build_fmu",
+                        lambda r, v, out, platforms: calls.append((r, v)) or Path(out) / f"{r}_fmi{v}.fmu")
     assert cli.main(["build", "--out", str(tmp_path)]) == 0
     assert calls == [(r, v) for r in ROBOTS for v in (2, 3)]
     assert capsys.readouterr().out.split() == [str(tmp_path / f"{r}_fmi{v}.fmu") for r, v in calls]
