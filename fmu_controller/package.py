@@ -5,7 +5,7 @@ An FMU built by :func:`build_fmu` is a zip archive holding
 * ``modelDescription.xml`` (:mod:`fmu_controller.model_description`),
 * ``binaries/<platform>/<modelIdentifier>.so`` compiled from exactly the files in
   ``sources/`` (``-std=c99 -Wall -Wextra -Wpedantic -Werror``, hidden visibility except the
-  FMI functions, only libc and libm): the host's platform, plus, when asked for
+  FMI functions, no FMA contraction, only libc and libm): the host's platform, plus, when asked for
   (``platforms``), the cross-compiled ones of :data:`fmu_controller.build.PLATFORMS`
   (``win64`` / ``x86_64-windows`` ``.dll``, ``aarch64-linux`` ``.so`` in FMI 3 only);
   :func:`plan_platforms` picks those whose compiler is installed and says why others are not,
