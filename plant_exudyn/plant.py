@@ -104,6 +104,7 @@ class Plant:
         self._contacts: list[tuple[int, int, int]] = []  # (connector, marker on robot, marker on object)
         self._obj_nodes: list[int] = []
         self._obj_node = -1
+        self._marker_poses: list[tuple[np.ndarray, np.ndarray]] = []  # object-side markers, node frame (rigid)
         if o.object == "none" or rob.n_contacts == 0:
             self._has_object = False
             return
@@ -160,6 +161,7 @@ class Plant:
                 HT1 = np.eye(4)
                 HT1[:3, :3] = Ro.T @ R
                 HT1[:3, 3] = Ro.T @ (p - c)
+                self._marker_poses.append((HT1[:3, :3].copy(), HT1[:3, 3].copy()))
                 if rob.contact_kind == "rigid":
                     m1 = mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localHT=HT1))
                     self._add_rigid_contact(ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper)
@@ -252,8 +254,83 @@ class Plant:
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
+        self._kernel = self._make_kernel()
+        if self._kernel is not None:
+            self._f = self._kernel.f  # the kernel writes the wrenches here
         self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
                     "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
+
+    def _make_kernel(self):
+        """The compiled contact kernel (:mod:`plant_exudyn.kernel`) for the rigid object, else None.
+
+        The flexible object and the arms alone keep Exudyn's connector and marker outputs.
+        """
+        if not self._has_object or self.options.object == "flexible":
+            return None
+        from .kernel import ContactKernel
+
+        mbs, sd = self._mbs, self._mbs.systemData
+        tree_idx = np.asarray(sd.GetNodeLTGODE2(self._node), dtype=int)
+        obj_idx = np.asarray(sd.GetNodeLTGODE2(self._obj_node), dtype=int)
+        if not (np.array_equal(tree_idx, np.arange(self.nq)) and np.array_equal(obj_idx, obj_idx[0] + np.arange(6))):
+            raise PlantError(0.0, "contact kernel: unexpected ODE2 layout (tree not first or object node not contiguous)")
+        o = self.options
+        params = [[o.contact_stiffness, o.contact_damping, o.contact_rot_stiffness, o.contact_rot_damping]] * len(self._contacts)
+        n = int(self._solver.GetODE2size())
+        return ContactKernel(self.robot, n, int(obj_idx[0]), mbs.GetNode(self._obj_node)["referenceCoordinates"],
+                             self._obj_Roff, self._marker_poses, params)
+
+    def set_contact_parameters(self, contact: int, stiffness: float | None = None, damping: float | None = None,
+                               rot_stiffness: float | None = None, rot_damping: float | None = None) -> None:
+        """Change one contact's spring-damper parameters from now on (e.g. a contact break: all 0).
+
+        Updates the Exudyn connector and the contact kernel together (the per-step wrenches come
+        from the kernel; set the connector's parameters only through this method).
+
+        Parameters
+        ----------
+        contact : int
+            contact index (URDF order).
+        stiffness, damping : float, optional
+            translational ``k`` [N/m], ``d`` [N s/m]; None keeps the value.
+        rot_stiffness, rot_damping : float, optional
+            rotational ``kr`` [N m/rad], ``dr`` [N m s/rad] (hand contacts only); None keeps it.
+
+        Raises
+        ------
+        ValueError
+            for a contact index out of range or a negative / non-finite value.
+        """
+        if not (0 <= int(contact) < len(self._contacts)):
+            raise ValueError(f"contact: index {contact!r} out of range (the plant has {len(self._contacts)} contacts)")
+        i = int(contact)
+        cs = self._contacts[i][0]
+        mbs = self._mbs
+        rigid = self.robot.contact_rows == 6
+        cur = self._contact_parameters(i)
+        new = [cur[j] if val is None else float(val) for j, val in enumerate((stiffness, damping, rot_stiffness, rot_damping))]
+        for name, val in zip(("stiffness", "damping", "rot_stiffness", "rot_damping"), new):
+            if not (math.isfinite(val) and val >= 0.0):
+                raise ValueError(f"{name}: need a finite value >= 0, got {val!r}")
+        if rigid:
+            mbs.SetObjectParameter(cs, "stiffness", np.diag([new[0]] * 3 + [new[2]] * 3))
+            mbs.SetObjectParameter(cs, "damping", np.diag([new[1]] * 3 + [new[3]] * 3))
+        else:
+            mbs.SetObjectParameter(cs, "stiffness", [new[0]] * 3)
+            mbs.SetObjectParameter(cs, "damping", [new[1]] * 3)
+        if self._kernel is not None:
+            self._kernel.params[i] = new
+        self._version += 1  # the cached wrenches are stale
+
+    def _contact_parameters(self, i: int) -> list[float]:
+        """``[k, d, kr, dr]`` of contact ``i`` as the connector holds them."""
+        cs = self._contacts[i][0]
+        K = np.asarray(self._mbs.GetObjectParameter(cs, "stiffness"), dtype=float)
+        D = np.asarray(self._mbs.GetObjectParameter(cs, "damping"), dtype=float)
+        if self.robot.contact_rows == 6:
+            K, D = K.reshape(6, 6), D.reshape(6, 6)
+            return [K[0, 0], D[0, 0], K[3, 3], D[3, 3]]
+        return [K.ravel()[0], D.ravel()[0], 0.0, 0.0]
 
     # ------------------------------------------------------------------ API
     @property
@@ -340,7 +417,12 @@ class Plant:
         vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
         if vmax > 1e4:
             raise PlantError(self._t, f"velocity {vmax:.3g} exceeds 1e4 (the integration diverged)")
-        if self._has_object:
+        if self._kernel is not None:  # wrenches, pose and distances in one compiled call
+            dmax2 = self._kernel.evaluate(x, v)
+            self._f_version = self._version
+            if not dmax2 <= 0.25:
+                raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
+        elif self._has_object:
             gmo, P = mbs.GetMarkerOutput, self._OV.Position
             dmax2 = 0.0
             for cs, m0, m1 in self._contacts:
@@ -367,7 +449,14 @@ class Plant:
         """
         if self._f_version == self._version:
             return self._f
-        if self._has_object:
+        if self._kernel is not None:
+            if self._xv[0] == self._version:
+                x, v = self._xv[1], self._xv[2]
+            else:
+                x = self._mbs.systemData.GetODE2Coordinates()
+                v = self._mbs.systemData.GetODE2Coordinates_t()
+            self._kernel.evaluate(x, v)  # into self._f
+        elif self._has_object:
             mbs, OV = self._mbs, self._OV
             gmo, goo = mbs.GetMarkerOutput, mbs.GetObjectOutput
             for cs, m0, lin, ang in self._f_views:
@@ -433,8 +522,11 @@ class Plant:
         meas = self.sensors.apply(true) if self.sensors.active else {k: np.array(val) for k, val in true.items()}
         if self._has_object:
             nd = self._obj_node
-            pos = np.array(mbs.GetNodeOutput(nd, OV.Position))
-            R = np.array(mbs.GetNodeOutput(nd, OV.RotationMatrix)).reshape(3, 3) @ self._obj_Roff
+            if self._kernel is not None:  # the pose measure_control gives (evaluated by _contact_data)
+                pos, R = self._kernel.position.copy(), self._kernel.R.copy()
+            else:
+                pos = np.array(mbs.GetNodeOutput(nd, OV.Position))
+                R = np.array(mbs.GetNodeOutput(nd, OV.RotationMatrix)).reshape(3, 3) @ self._obj_Roff
             vel = np.array(mbs.GetNodeOutput(nd, OV.Velocity))
             om = np.array(mbs.GetNodeOutput(nd, OV.AngularVelocity))
         else:
@@ -471,7 +563,10 @@ class Plant:
             mc["q"][:] = x[:n]
             mc["qd"][:] = v[:n]
             mc["f"][:] = f
-        if self._has_object:
+        if self._kernel is not None:  # evaluated for this state by _contact_wrenches
+            mc["object_position"][:] = self._kernel.position
+            mc["object_R"][:] = self._kernel.R
+        elif self._has_object:
             OV, nd = self._OV, self._obj_node
             mc["object_position"][:] = mbs.GetNodeOutput(nd, OV.Position)
             np.matmul(mbs.GetNodeOutput(nd, OV.RotationMatrix).reshape(3, 3), self._obj_Roff, out=mc["object_R"])

@@ -1,0 +1,155 @@
+"""The plant's compiled contact kernel: wrenches, deflection check and object pose in one C call.
+
+Per macro step the co-simulation needs the contact wrenches ``f`` and the plant checks the
+contact deflections.  Through Exudyn's output functions that is 4 connector outputs, 2 marker
+rotations and 4 marker positions per step (two-hand grasp), each re-running the tree's
+kinematics.  :class:`ContactKernel` computes all of it from the ODE2 state vectors the plant
+fetches once per step, in ``c/plant_kernel.c``: forward kinematics of the contact frames on the
+controller's own rigid-body model (``fmu_controller/c/rbd.c`` with the ``robot_data.c``
+generated from the same URDF) and the spring-damper laws of the plant's connectors.
+
+Build: the C files are generated and compiled on first use (``fmu_controller.build``, imported
+lazily here, so that ``plant_exudyn`` does not import ``fmu_controller`` at module level) into
+``$FMU_CONTROLLER_CACHE/plant_kernel/<hash>/`` (default ``~/.cache/fmu_controller``), keyed by
+the hash of the exact sources and flags; the same C compiler as the FMU build is needed.
+
+The contact parameters ``k, d, kr, dr`` are an input of every call (:meth:`ContactKernel.params`),
+so a change (:meth:`plant_exudyn.plant.Plant.set_contact_parameters`) takes effect at the next
+evaluation.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ContactKernel", "kernel_library", "KERNEL_SOURCE"]
+
+#: The kernel's own C file (its other sources come from ``fmu_controller/c`` and the codegen).
+KERNEL_SOURCE = Path(__file__).resolve().parent / "c" / "plant_kernel.c"
+_NAMES = ("mat3.c", "rbd.c", "robot_data.c", "plant_kernel.c")
+_HEADERS = ("mat3.h", "rbd.h", "robot_data.h")
+_LIBS: dict[str, ctypes.CDLL] = {}
+
+
+def _cache_root() -> Path:
+    env = os.environ.get("FMU_CONTROLLER_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "fmu_controller"
+
+
+def kernel_library(robot) -> ctypes.CDLL:
+    """The compiled kernel of ``robot`` (built once into the cache, loaded once per process).
+
+    Parameters
+    ----------
+    robot : robot_model.urdf.RobotModel
+
+    Returns
+    -------
+    ctypes.CDLL
+        with ``plant_kernel_eval`` and the size queries ``plant_kernel_nq/nx/nc/rows``.
+
+    Raises
+    ------
+    fmu_controller.build.BuildError
+        if there is no C compiler or the compilation fails (the message has its output).
+    """
+    from fmu_controller.build import CFLAGS, compile_sources, generate_sources  # lazy: see module doc
+
+    with tempfile.TemporaryDirectory(prefix="plant_kernel_") as tmp:
+        src = Path(tmp)
+        generate_sources(robot, src)
+        shutil.copy2(KERNEL_SOURCE, src / KERNEL_SOURCE.name)
+        h = hashlib.sha256(" ".join(CFLAGS).encode())
+        for name in (*_NAMES, *_HEADERS):
+            h.update(name.encode() + b"\0" + (src / name).read_bytes())
+        key = h.hexdigest()[:16]
+        if key in _LIBS:
+            return _LIBS[key]
+        out = _cache_root() / "plant_kernel" / key / "plant_kernel.so"
+        if not out.is_file():
+            out.parent.mkdir(parents=True, exist_ok=True)
+            part = out.parent / f".plant_kernel.{os.getpid()}.so"  # concurrent builders: atomic rename
+            compile_sources(src, _NAMES, part)
+            os.replace(part, out)
+    lib = ctypes.CDLL(str(out))
+    P = ctypes.c_void_p
+    lib.plant_kernel_eval.argtypes = (P, P, P, P, P)
+    lib.plant_kernel_eval.restype = ctypes.c_int
+    for fn in ("plant_kernel_nq", "plant_kernel_nx", "plant_kernel_nc", "plant_kernel_rows"):
+        getattr(lib, fn).restype = ctypes.c_int
+    _LIBS[key] = lib
+    return lib
+
+
+class ContactKernel:
+    """One plant's kernel call on preallocated buffers.
+
+    Parameters
+    ----------
+    robot : robot_model.urdf.RobotModel
+    n_ode2 : int
+        size of the system's ODE2 vectors.
+    object_index : int
+        ODE2 index of the object node's first coordinate (a ``NodeRigidBodyRotVecLG``).
+    object_reference : array_like
+        the node's 6 reference coordinates (position, rotation vector).
+    object_offset : array_like
+        3x3 object frame in the node frame.
+    marker_poses : sequence of (R, p)
+        per contact, the object-side marker's pose in the node frame.
+    params : array_like
+        ``(n_contacts, 4)``: ``k, d, kr, dr`` per contact (``kr, dr`` unused for point contacts).
+
+    Attributes
+    ----------
+    x, v : numpy.ndarray
+        input buffers (the ODE2 coordinates and velocities), filled by :meth:`evaluate`.
+    params : numpy.ndarray
+        ``(n_contacts, 4)`` view of the contact parameters read at every call.
+    f : numpy.ndarray
+        (nx) wrenches on the object, world frame; ``position`` (3), ``R`` (3x3): object pose;
+        ``dmax2``: largest squared contact-point distance (all views of one output buffer).
+    """
+
+    def __init__(self, robot, n_ode2: int, object_index: int, object_reference, object_offset,
+                 marker_poses, params) -> None:
+        lib = kernel_library(robot)
+        nq, nx, nc = lib.plant_kernel_nq(), lib.plant_kernel_nx(), lib.plant_kernel_nc()
+        if (nq, nx, nc) != (robot.nq, robot.nx, robot.n_contacts) or len(marker_poses) != nc:
+            raise ValueError(f"plant kernel: built for nq={nq}, nx={nx}, {nc} contacts; the plant has "
+                             f"nq={robot.nq}, nx={robot.nx}, {len(marker_poses)} contacts")
+        self.nx = nx
+        self.x = np.zeros(n_ode2)
+        self.v = np.zeros(n_ode2)
+        self._ipar = np.array([object_index], dtype=np.intc)
+        ref = np.asarray(object_reference, dtype=float).ravel()
+        poses = [np.concatenate([np.asarray(R, dtype=float).ravel(), np.asarray(p, dtype=float).ravel()])
+                 for R, p in marker_poses]
+        self._dpar = np.concatenate([ref, np.asarray(object_offset, dtype=float).ravel(), *poses,
+                                     np.asarray(params, dtype=float).ravel()])
+        self.params = self._dpar[15 + 12 * nc:].reshape(nc, 4)
+        self._out = np.zeros(nx + 13)
+        self.f = self._out[:nx]
+        self.position = self._out[nx:nx + 3]
+        self.R = self._out[nx + 3:nx + 12].reshape(3, 3)
+        self._fn = lib.plant_kernel_eval
+        self._args = tuple(a.ctypes.data for a in (self.x, self.v, self._ipar, self._dpar, self._out))
+
+    def evaluate(self, x: np.ndarray, v: np.ndarray) -> float:
+        """Copy the state in, run the kernel; returns the largest squared contact-point distance.
+
+        The results are in :attr:`f`, :attr:`position`, :attr:`R` until the next call.
+        """
+        np.copyto(self.x, x)
+        np.copyto(self.v, v)
+        self._fn(*self._args)
+        return self._out[self.nx + 12]
