@@ -117,7 +117,10 @@ class ContactKernel:
         ``(n_contacts, 4)`` view of the contact parameters read at every call.
     f : numpy.ndarray
         (nx) wrenches on the object, world frame; ``position`` (3), ``R`` (3x3): object pose;
-        ``dmax2``: largest squared contact-point distance (all views of one output buffer).
+        (all views of one output buffer).
+    checks : numpy.ndarray
+        ``[dmax2, sum, vmax]`` of the last call: largest squared contact-point distance, sum of
+        all entries of ``x`` and ``v`` (not finite if one is not), largest ``|v_i|``.
     """
 
     def __init__(self, robot, n_ode2: int, object_index: int, object_reference, object_offset,
@@ -130,26 +133,27 @@ class ContactKernel:
         self.nx = nx
         self.x = np.zeros(n_ode2)
         self.v = np.zeros(n_ode2)
-        self._ipar = np.array([object_index], dtype=np.intc)
+        self._ipar = np.array([object_index, n_ode2], dtype=np.intc)
         ref = np.asarray(object_reference, dtype=float).ravel()
         poses = [np.concatenate([np.asarray(R, dtype=float).ravel(), np.asarray(p, dtype=float).ravel()])
                  for R, p in marker_poses]
         self._dpar = np.concatenate([ref, np.asarray(object_offset, dtype=float).ravel(), *poses,
                                      np.asarray(params, dtype=float).ravel()])
         self.params = self._dpar[15 + 12 * nc:].reshape(nc, 4)
-        self._out = np.zeros(nx + 13)
+        self._out = np.zeros(nx + 15)
         self.f = self._out[:nx]
         self.position = self._out[nx:nx + 3]
         self.R = self._out[nx + 3:nx + 12].reshape(3, 3)
+        self.checks = self._out[nx + 12:nx + 15]
         self._fn = lib.plant_kernel_eval
         self._args = tuple(a.ctypes.data for a in (self.x, self.v, self._ipar, self._dpar, self._out))
 
-    def evaluate(self, x: np.ndarray, v: np.ndarray) -> float:
-        """Copy the state in, run the kernel; returns the largest squared contact-point distance.
+    def evaluate(self, x: np.ndarray, v: np.ndarray) -> None:
+        """Copy the state in and run the kernel.
 
-        The results are in :attr:`f`, :attr:`position`, :attr:`R` until the next call.
+        The results are in :attr:`f`, :attr:`position`, :attr:`R` and :attr:`checks` until the
+        next call.
         """
         np.copyto(self.x, x)
         np.copyto(self.v, v)
         self._fn(*self._args)
-        return self._out[self.nx + 12]

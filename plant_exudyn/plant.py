@@ -406,32 +406,33 @@ class Plant:
             self._clock = [t0, dt, 1]
         self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
-        # divergence checks, cheap: one state fetch, reductions without temporaries, two marker
-        # positions per contact (a connector's Displacement output costs more than both)
+        # divergence checks, cheap: one state fetch; with the contact kernel (rigid object) the
+        # sums, max |v|, wrenches, object pose and contact distances come from one compiled call
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
-        if not (math.isfinite(float(x.sum())) and math.isfinite(float(v.sum()))) and not (
-                np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
-            raise PlantError(self._t, "state is not finite (the integration diverged; reduce step_size or check the inputs)")
         self._xv = (self._version, x, v)  # measure_control reuses this fetch of the state
-        vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
+        kern = self._kernel
+        if kern is not None:
+            kern.evaluate(x, v)
+            self._f_version = self._version
+            dmax2, total, vmax = kern.checks
+        else:
+            total = float(x.sum()) + float(v.sum())
+            vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
+            dmax2 = 0.0
+        if not math.isfinite(total) and not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            raise PlantError(self._t, "state is not finite (the integration diverged; reduce step_size or check the inputs)")
         if vmax > 1e4:
             raise PlantError(self._t, f"velocity {vmax:.3g} exceeds 1e4 (the integration diverged)")
-        if self._kernel is not None:  # wrenches, pose and distances in one compiled call
-            dmax2 = self._kernel.evaluate(x, v)
-            self._f_version = self._version
-            if not dmax2 <= 0.25:
-                raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
-        elif self._has_object:
+        if kern is None and self._has_object:  # two marker positions per contact (flexible object)
             gmo, P = mbs.GetMarkerOutput, self._OV.Position
-            dmax2 = 0.0
             for cs, m0, m1 in self._contacts:
                 np.subtract(gmo(m1, P), gmo(m0, P), out=self._d3)
                 dd = float(self._d3 @ self._d3)
                 if dd > dmax2:
                     dmax2 = dd
-            if dmax2 > 0.25:
-                raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
+        if dmax2 > 0.25:
+            raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
         if self.sensors.active:
             self.sensors.update(self._true_channels(), dt)
 

@@ -61,7 +61,14 @@ def test_kernel_equals_exudyn_outputs_on_random_states(robot, scale):
         d2 = max(float(np.sum((np.asarray(mbs.GetMarkerOutput(m1, OV.Position))
                                - mbs.GetMarkerOutput(m0, OV.Position)) ** 2)) for _, m0, m1 in p._contacts)
         x, v = mbs.systemData.GetODE2Coordinates(), mbs.systemData.GetODE2Coordinates_t()
-        assert abs(p._kernel.evaluate(x, v) - d2) <= 1e-14 * d2
+        p._kernel.evaluate(x, v)
+        dmax2, total, vmax = p._kernel.checks
+        assert abs(dmax2 - d2) <= 1e-14 * d2
+        assert abs(total - (x.sum() + v.sum())) <= 1e-12 * (np.abs(x).sum() + np.abs(v).sum())
+        assert vmax == np.abs(v).max()
+    x[3], v[2] = np.nan, np.inf  # the divergence check's inputs see a non-finite state
+    p._kernel.evaluate(x, v)
+    assert not np.isfinite(p._kernel.checks[1]) and not p._kernel.checks[2] <= 1e4
     print(f"{robot} scale {scale}: largest kernel - connector difference {worst:.2e} of the largest wrench")
 
 

@@ -15,12 +15,14 @@
  * index 0 the robot-side marker, 1 the object-side marker; f, t act ON the object, world frame.
  *
  * Layout of the inputs (plant_exudyn/kernel.py packs them):
- *   ipar[0] = ODE2 index of the object node's first coordinate (the tree's are 0 .. NQ-1);
+ *   ipar[0] = ODE2 index of the object node's first coordinate (the tree's are 0 .. NQ-1),
+ *   ipar[1] = size of the ODE2 vectors x, v;
  *   dpar: ref_p(3) ref_psi(3) Roff(9) | per contact: R1(9) p1(3) (object-side marker in the
  *   node frame) | per contact: k d kr dr (read at every call: changing them is immediate).
  * Outputs: out[0 .. NX-1] f; out[NX .. NX+2] object position; out[NX+3 .. NX+11] object
  * rotation (row-major, node rotation times Roff); out[NX+12] largest squared distance of the
- * contact points (NaN if any is NaN).
+ * contact points (NaN if any is NaN); out[NX+13] the sum of all entries of x and v (not finite
+ * if any is not: the plant's divergence check); out[NX+14] max |v_i| (NaN if any is NaN).
  * No heap, no static state: reentrant. */
 #include "rbd.h"
 
@@ -63,6 +65,17 @@ int plant_kernel_eval(const double *x, const double *v, const int *ipar, const d
     double dmax2 = 0.0;
     int c, k;
     if (ROBOT_NC == 0) return -1;
+    {
+        const int n = ipar[1];
+        double sum = 0.0, vmax = 0.0;
+        for (k = 0; k < n; ++k) {
+            const double a = fabs(v[k]);
+            sum += x[k] + v[k];
+            if (a > vmax || a != a) vmax = a;
+        }
+        out[KNX + 13] = sum;
+        out[KNX + 14] = vmax;
+    }
     rbd_forward(x, v, &d);
     for (k = 0; k < 3; ++k) {
         po[k] = refp[k] + x[io + k];
