@@ -239,6 +239,7 @@ class Plant:
         self._sims, self._solver = s, solver
         try:
             ok = solver.InitializeSolver(mbs, s)
+            self._h_set = None
         except Exception as exc:  # noqa: BLE001 - Exudyn raises various types
             raise PlantError(0.0, f"solver initialization failed: {exc}") from exc
         if not ok:
@@ -250,6 +251,7 @@ class Plant:
         self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
         self._f_version = -1
         self._d3 = np.zeros(3)  # scratch of the deflection check
+        self._h_set = None  # internal step size last set on the solver (None: set it at the next step)
         self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
@@ -390,9 +392,12 @@ class Plant:
             it.startTime = ts  # harmless for SolveSteps; keeps every solver variant on the plant's clock
             it.currentTime = ts
             it.endTime = ts + span
-            it.currentStepSize = span / ns
-            it.maxStepSize = span / ns
-            it.initialStepSize = span / ns
+            hi = span / ns
+            if hi != self._h_set:  # SolveSteps keeps them (3 attribute sets fewer per macro step)
+                it.currentStepSize = hi
+                it.maxStepSize = hi
+                it.initialStepSize = hi
+                self._h_set = hi
             try:
                 ok = solver.SolveSteps(mbs, self._sims)
             except Exception as exc:  # noqa: BLE001
@@ -598,6 +603,7 @@ class Plant:
         self._sims.timeIntegration.startTime = self._t
         try:
             ok = self._solver.InitializeSolver(mbs, self._sims)
+            self._h_set = None
         except Exception as exc:  # noqa: BLE001
             raise PlantError(self._t, f"solver restart failed: {exc}") from exc
         if not ok:
@@ -640,6 +646,7 @@ class Plant:
             raise ValueError("state: sizes do not match this plant (was it saved from a different plant?)")
         self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
         self._version += 1
+        self._h_set = None
         self._t = t
         clock = state.get("clock")
         self._clock = list(clock) if clock is not None and len(clock) == 3 else [t, None, 0]
