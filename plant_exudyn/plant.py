@@ -237,6 +237,7 @@ class Plant:
             except (AttributeError, TypeError) as exc:
                 raise ValueError(f"option 'solver_settings': cannot set {path!r} = {val!r} on exu.SimulationSettings: {exc}") from exc
         self._sims, self._solver = s, solver
+        self._it, self._sd = solver.it, mbs.systemData  # hoisted: pybind property reads cost per access
         try:
             ok = solver.InitializeSolver(mbs, s)
             self._h_set = None
@@ -375,7 +376,7 @@ class Plant:
         h = self.options.step_size
         nsub = max(1, int(math.ceil(dt / h - 1e-9)))
         hs = dt / nsub
-        mbs, solver, it = self._mbs, self._solver, self._solver.it
+        mbs, solver, it, sd = self._mbs, self._solver, self._it, self._sd
         # set every step: cheaper than comparing first (tau changes every macro step in a co-simulation)
         mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
         self._tau[:] = tau
@@ -413,8 +414,8 @@ class Plant:
         self._version += 1
         # divergence checks, cheap: one state fetch; with the contact kernel (rigid object) the
         # sums, max |v|, wrenches, object pose and contact distances come from one compiled call
-        x = mbs.systemData.GetODE2Coordinates()
-        v = mbs.systemData.GetODE2Coordinates_t()
+        x = sd.GetODE2Coordinates()
+        v = sd.GetODE2Coordinates_t()
         self._xv = (self._version, x, v)  # measure_control reuses this fetch of the state
         kern = self._kernel
         if kern is not None:
