@@ -272,6 +272,9 @@ class CoSimulation:
                 bar = tqdm(total=n_steps, file=sys.stderr, unit="step", mininterval=0.5,
                            desc=f"{sc.name} (H={H * 1e3:g} ms)", leave=True)
             bar_every = max(1, n_steps // 200)
+            # bound methods hoisted out of the loop (one lookup and one method object per run)
+            copy_meas, fmu_set, fmu_step, fmu_get = tb.copy_measurements, fmu.set_inputs, fmu.do_step, fmu.get_outputs
+            plant_step, isfinite, acos = plant.step, math.isfinite, math.acos
 
             # the hot loop: per macro step one plant measurement, the checks, one FMU exchange,
             # one plant step; recording (and streaming) only at record instants
@@ -280,12 +283,12 @@ class CoSimulation:
                 state["t"] = t
                 if k > 0:
                     m = measure()
-                    tb.copy_measurements(m, u)
+                    copy_meas(m, u)
                 for sig, s in ref_varying:
                     u[s] = sig.evaluate(t)
                 # divergence checks on the measurement (reductions into scratch buffers)
                 qdm = max(float(u_qd.max()), -float(u_qd.min()))
-                if not math.isfinite(float(u.sum())):
+                if not isfinite(float(u.sum())):
                     raise _Failure("non-finite plant measurement (q, qd or f)")
                 if qdm > qd_max:
                     raise _Failure(f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s")
@@ -300,18 +303,18 @@ class CoSimulation:
                         raise _Failure(f"object drifted {drift:.3g} m from its start (object_drift_max = {drift_max:g} m)")
                 np.multiply(R, R0, out=r_buf)
                 cr = (float(r_buf.sum()) - 1.0) * 0.5
-                rot = math.acos(min(1.0, max(-1.0, cr)))
+                rot = acos(min(1.0, max(-1.0, cr)))
                 if rot > max_rot:
                     max_rot = rot
                 state["R_last"] = R
                 # controller
-                fmu.set_inputs()
+                fmu_set()
                 try:
-                    fmu.do_step(t, H)
+                    fmu_step(t, H)
                 except Exception as exc:
                     raise _Failure(f"controller FMU doStep failed: {exc}") from None
-                fmu.get_outputs()
-                if not math.isfinite(float(y.sum())):
+                fmu_get()
+                if not isfinite(float(y.sum())):
                     raise _Failure("non-finite controller output (tau or diagnostics)")
                 if replay is not None:
                     replay.step(t)
@@ -327,10 +330,10 @@ class CoSimulation:
                     break
                 # plant over [t, t + H)
                 if jacobi:
-                    plant.step(tau_applied, H)
+                    plant_step(tau_applied, H)
                     tau_applied[:] = y_tau
                 else:
-                    plant.step(y_tau, H)
+                    plant_step(y_tau, H)
                 if bar is not None and k % bar_every == 0:
                     bar.update(bar_every)
         except _Failure as exc:
