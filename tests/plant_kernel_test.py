@@ -127,3 +127,24 @@ def test_hot_path_does_not_allocate_per_step():
     print("blocks still allocated after 100 / 400 steps:", counts)
     assert counts[1] <= counts[0] + 2, counts  # independent of N (a per-step leak would give >= 300 more)
     assert counts[1] < 50, counts
+
+
+@pytest.mark.parametrize("robot", ["two_arm_humanoid", "three_finger_hand"])
+def test_broken_contact_is_left_out_of_the_deflection_check(robot):
+    """A contact with all parameters 0 holds nothing: the distance check covers the others only."""
+    p = build_plant(robot)
+    next(_random_states(p, 1, seed=5, scale=10.0))
+    mbs = p.mbs
+    d2 = [float(np.sum((np.asarray(mbs.GetMarkerOutput(m1, OV.Position)) - mbs.GetMarkerOutput(m0, OV.Position)) ** 2))
+          for _, m0, m1 in p._contacts]
+    i = int(np.argmax(d2))
+    x, v = mbs.systemData.GetODE2Coordinates(), mbs.systemData.GetODE2Coordinates_t()
+    p._kernel.evaluate(x, v)
+    assert abs(p._kernel.checks[0] - d2[i]) <= 1e-14 * d2[i]
+    p.set_contact_parameters(i, stiffness=0.0, damping=0.0, rot_stiffness=0.0, rot_damping=0.0)
+    p._kernel.evaluate(x, v)
+    rest = max(d for j, d in enumerate(d2) if j != i)
+    assert rest < d2[i] and abs(p._kernel.checks[0] - rest) <= 1e-14 * rest
+    p.set_contact_parameters(i, damping=1.0)  # not all 0: checked again
+    p._kernel.evaluate(x, v)
+    assert abs(p._kernel.checks[0] - d2[i]) <= 1e-14 * d2[i]

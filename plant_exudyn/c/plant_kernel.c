@@ -21,7 +21,7 @@
  *   node frame) | per contact: k d kr dr (read at every call: changing them is immediate).
  * Outputs: out[0 .. NX-1] f; out[NX .. NX+2] object position; out[NX+3 .. NX+11] object
  * rotation (row-major, node rotation times Roff); out[NX+12] largest squared distance of the
- * contact points (NaN if any is NaN); out[NX+13] the sum of all entries of x and v (not finite
+ * contact points of the contacts whose parameters are not all 0 (NaN if any is NaN); out[NX+13] the sum of all entries of x and v (not finite
  * if any is not: the plant's divergence check); out[NX+14] max |v_i| (NaN if any is NaN).
  * No heap, no static state: reentrant. */
 #include "rbd.h"
@@ -106,7 +106,8 @@ int plant_kernel_eval(const double *x, const double *v, const int *ipar, const d
             dx[k] = p1[k] - p0[k];
             dv[k] = v1[k] - v0[k];
         }
-        {
+        if (kk != 0.0 || dd != 0.0 || (KCROWS == 6 && (cpar[4 * c + 2] != 0.0 || cpar[4 * c + 3] != 0.0))) {
+            /* a contact with all parameters 0 (a broken contact) holds nothing: not checked */
             const double s = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2];
             if (s > dmax2 || s != s) dmax2 = s;
         }
