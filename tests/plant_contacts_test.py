@@ -189,7 +189,7 @@ def test_lean_measurement_equals_measure_and_the_spring_damper_law(robot):
 
 
 def test_deflection_check_still_fires():
-    """The per-step deflection check (now from the connector displacement) stops a torn grasp."""
+    """The per-step deflection check (from the contact kernel for the rigid object) stops a torn grasp."""
     from plant_exudyn.errors import PlantError
 
     p = build_plant("three_finger_hand")
