@@ -112,6 +112,7 @@ class Plant:
         self._contacts: list[tuple[int, int, int]] = []  # (connector, marker on robot, marker on object)
         self._obj_nodes: list[int] = []
         self._obj_node = -1
+        self._marker_poses: list[tuple[np.ndarray, np.ndarray]] = []  # object-side markers, node frame (rigid)
         if o.object == "none" or rob.n_contacts == 0:
             self._has_object = False
             return
@@ -168,6 +169,7 @@ class Plant:
                 HT1 = np.eye(4)
                 HT1[:3, :3] = Ro.T @ R
                 HT1[:3, 3] = Ro.T @ (p - c)
+                self._marker_poses.append((HT1[:3, :3].copy(), HT1[:3, 3].copy()))
                 if rob.contact_kind == "rigid":
                     m1 = mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localHT=HT1))
                     self._add_rigid_contact(ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper)
@@ -243,8 +245,10 @@ class Plant:
             except (AttributeError, TypeError) as exc:
                 raise ValueError(f"option 'solver_settings': cannot set {path!r} = {val!r} on exu.SimulationSettings: {exc}") from exc
         self._sims, self._solver = s, solver
+        self._it, self._sd = solver.it, mbs.systemData  # hoisted: pybind property reads cost per access
         try:
             ok = solver.InitializeSolver(mbs, s)
+            self._h_set = None
         except Exception as exc:  # noqa: BLE001 - Exudyn raises various types
             raise PlantError(0.0, f"solver initialization failed: {exc}") from exc
         if not ok:
@@ -256,10 +260,14 @@ class Plant:
         self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
         self._f_version = -1
         self._d3 = np.zeros(3)  # scratch of the deflection check
+        self._h_set = None  # internal step size last set on the solver (None: set it at the next step)
         self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
+        self._kernel = self._make_kernel()
+        if self._kernel is not None:
+            self._f = self._kernel.f  # the kernel writes the wrenches here
         self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
                     "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
 
@@ -298,15 +306,11 @@ class Plant:
         return np.clip(tau, -lim, lim)
 
     def _set_contact(self, i: int, on: bool) -> None:
-        o, mbs = self.options, self._mbs
-        cs = self._contacts[i][0]
+        """Contact ``i`` on (its option values) or off (all spring-damper parameters 0)."""
+        o = self.options
         s = 1.0 if on else 0.0
-        if self.robot.contact_rows == 6:
-            mbs.SetObjectParameter(cs, "stiffness", s * np.diag([o.contact_stiffness] * 3 + [o.contact_rot_stiffness] * 3))
-            mbs.SetObjectParameter(cs, "damping", s * np.diag([o.contact_damping] * 3 + [o.contact_rot_damping] * 3))
-        else:
-            mbs.SetObjectParameter(cs, "stiffness", [s * o.contact_stiffness] * 3)
-            mbs.SetObjectParameter(cs, "damping", [s * o.contact_damping] * 3)
+        self.set_contact_parameters(i, s * o.contact_stiffness, s * o.contact_damping,
+                                    s * o.contact_rot_stiffness, s * o.contact_rot_damping)
 
     def _break_contact(self, fault: dict[str, Any], t: float) -> None:
         i = fault["contact"] - 1
@@ -359,6 +363,78 @@ class Plant:
                 "saturated_fraction": (self._sat_steps / self._n_steps if self._n_steps else 0.0) if sat else None,
                 "saturated_steps_per_joint": self._sat_joint_steps.tolist() if sat else None}
 
+    def _make_kernel(self):
+        """The compiled contact kernel (:mod:`plant_exudyn.kernel`) for the rigid object, else None.
+
+        The flexible object and the arms alone keep Exudyn's connector and marker outputs.
+        """
+        if not self._has_object or self.options.object == "flexible":
+            return None
+        from .kernel import ContactKernel
+
+        mbs, sd = self._mbs, self._mbs.systemData
+        tree_idx = np.asarray(sd.GetNodeLTGODE2(self._node), dtype=int)
+        obj_idx = np.asarray(sd.GetNodeLTGODE2(self._obj_node), dtype=int)
+        if not (np.array_equal(tree_idx, np.arange(self.nq)) and np.array_equal(obj_idx, obj_idx[0] + np.arange(6))):
+            raise PlantError(0.0, "contact kernel: unexpected ODE2 layout (tree not first or object node not contiguous)")
+        o = self.options
+        params = [[o.contact_stiffness, o.contact_damping, o.contact_rot_stiffness, o.contact_rot_damping]] * len(self._contacts)
+        n = int(self._solver.GetODE2size())
+        return ContactKernel(self.robot, n, int(obj_idx[0]), mbs.GetNode(self._obj_node)["referenceCoordinates"],
+                             self._obj_Roff, self._marker_poses, params)
+
+    def set_contact_parameters(self, contact: int, stiffness: float | None = None, damping: float | None = None,
+                               rot_stiffness: float | None = None, rot_damping: float | None = None) -> None:
+        """Change one contact's spring-damper parameters from now on (e.g. a contact break: all 0).
+
+        Updates the Exudyn connector and the contact kernel together (the per-step wrenches come
+        from the kernel; set the connector's parameters only through this method).
+
+        Parameters
+        ----------
+        contact : int
+            contact index (URDF order).
+        stiffness, damping : float, optional
+            translational ``k`` [N/m], ``d`` [N s/m]; None keeps the value.
+        rot_stiffness, rot_damping : float, optional
+            rotational ``kr`` [N m/rad], ``dr`` [N m s/rad] (hand contacts only); None keeps it.
+
+        Raises
+        ------
+        ValueError
+            for a contact index out of range or a negative / non-finite value.
+        """
+        if not (0 <= int(contact) < len(self._contacts)):
+            raise ValueError(f"contact: index {contact!r} out of range (the plant has {len(self._contacts)} contacts)")
+        i = int(contact)
+        cs = self._contacts[i][0]
+        mbs = self._mbs
+        rigid = self.robot.contact_rows == 6
+        cur = self._contact_parameters(i)
+        new = [cur[j] if val is None else float(val) for j, val in enumerate((stiffness, damping, rot_stiffness, rot_damping))]
+        for name, val in zip(("stiffness", "damping", "rot_stiffness", "rot_damping"), new):
+            if not (math.isfinite(val) and val >= 0.0):
+                raise ValueError(f"{name}: need a finite value >= 0, got {val!r}")
+        if rigid:
+            mbs.SetObjectParameter(cs, "stiffness", np.diag([new[0]] * 3 + [new[2]] * 3))
+            mbs.SetObjectParameter(cs, "damping", np.diag([new[1]] * 3 + [new[3]] * 3))
+        else:
+            mbs.SetObjectParameter(cs, "stiffness", [new[0]] * 3)
+            mbs.SetObjectParameter(cs, "damping", [new[1]] * 3)
+        if self._kernel is not None:
+            self._kernel.params[i] = new
+        self._version += 1  # the cached wrenches are stale
+
+    def _contact_parameters(self, i: int) -> list[float]:
+        """``[k, d, kr, dr]`` of contact ``i`` as the connector holds them."""
+        cs = self._contacts[i][0]
+        K = np.asarray(self._mbs.GetObjectParameter(cs, "stiffness"), dtype=float)
+        D = np.asarray(self._mbs.GetObjectParameter(cs, "damping"), dtype=float)
+        if self.robot.contact_rows == 6:
+            K, D = K.reshape(6, 6), D.reshape(6, 6)
+            return [K[0, 0], D[0, 0], K[3, 3], D[3, 3]]
+        return [K.ravel()[0], D.ravel()[0], 0.0, 0.0]
+
     # ------------------------------------------------------------------ API
     @property
     def time(self) -> float:
@@ -403,7 +479,7 @@ class Plant:
         h = self.options.step_size
         nsub = max(1, int(math.ceil(dt / h - 1e-9)))
         hs = dt / nsub
-        mbs, solver, it = self._mbs, self._solver, self._solver.it
+        mbs, solver, it, sd = self._mbs, self._solver, self._it, self._sd
         t0 = self._t
         self._n_steps += 1
         if self._tau_limit is not None and t0 >= self._sat_time - 1e-9:
@@ -427,9 +503,12 @@ class Plant:
             it.startTime = ts  # harmless for SolveSteps; keeps every solver variant on the plant's clock
             it.currentTime = ts
             it.endTime = ts + span
-            it.currentStepSize = span / ns
-            it.maxStepSize = span / ns
-            it.initialStepSize = span / ns
+            hi = span / ns
+            if hi != self._h_set:  # SolveSteps keeps them (3 attribute sets fewer per macro step)
+                it.currentStepSize = hi
+                it.maxStepSize = hi
+                it.initialStepSize = hi
+                self._h_set = hi
             try:
                 ok = solver.SolveSteps(mbs, self._sims)
             except Exception as exc:  # noqa: BLE001
@@ -443,20 +522,26 @@ class Plant:
             self._clock = [t0, dt, 1]
         self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
-        # divergence checks, cheap: one state fetch, reductions without temporaries, two marker
-        # positions per contact (a connector's Displacement output costs more than both)
-        x = mbs.systemData.GetODE2Coordinates()
-        v = mbs.systemData.GetODE2Coordinates_t()
-        if not (math.isfinite(float(x.sum())) and math.isfinite(float(v.sum()))) and not (
-                np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
-            raise PlantError(self._t, "state is not finite (the integration diverged; reduce step_size or check the inputs)")
+        # divergence checks, cheap: one state fetch; with the contact kernel (rigid object) the
+        # sums, max |v|, wrenches, object pose and contact distances come from one compiled call
+        x = sd.GetODE2Coordinates()
+        v = sd.GetODE2Coordinates_t()
         self._xv = (self._version, x, v)  # measure_control reuses this fetch of the state
-        vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
+        kern = self._kernel
+        if kern is not None:
+            kern.evaluate(x, v)
+            self._f_version = self._version
+            dmax2, total, vmax = kern.checks
+        else:
+            total = float(x.sum()) + float(v.sum())
+            vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
+            dmax2 = 0.0
+        if not math.isfinite(total) and not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            raise PlantError(self._t, "state is not finite (the integration diverged; reduce step_size or check the inputs)")
         if vmax > 1e4:
             raise PlantError(self._t, f"velocity {vmax:.3g} exceeds 1e4 (the integration diverged)")
-        if self._has_object:
+        if kern is None and self._has_object:  # two marker positions per contact (flexible object)
             gmo, P = mbs.GetMarkerOutput, self._OV.Position
-            dmax2 = 0.0
             # a broken contact no longer holds the object: the master's drift check watches a fall
             for i, (cs, m0, m1) in enumerate(self._contacts):
                 if i in self._broken:
@@ -465,8 +550,8 @@ class Plant:
                 dd = float(self._d3 @ self._d3)
                 if dd > dmax2:
                     dmax2 = dd
-            if dmax2 > 0.25:
-                raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
+        if dmax2 > 0.25:
+            raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
         if self.sensors.active:
             self.sensors.update(self._true_channels(), dt)
 
@@ -484,7 +569,14 @@ class Plant:
         """
         if self._f_version == self._version:
             return self._f
-        if self._has_object:
+        if self._kernel is not None:
+            if self._xv[0] == self._version:
+                x, v = self._xv[1], self._xv[2]
+            else:
+                x = self._mbs.systemData.GetODE2Coordinates()
+                v = self._mbs.systemData.GetODE2Coordinates_t()
+            self._kernel.evaluate(x, v)  # into self._f
+        elif self._has_object:
             mbs, OV = self._mbs, self._OV
             gmo, goo = mbs.GetMarkerOutput, mbs.GetObjectOutput
             for cs, m0, lin, ang in self._f_views:
@@ -552,8 +644,11 @@ class Plant:
             self._drop_sensor(meas)
         if self._has_object:
             nd = self._obj_node
-            pos = np.array(mbs.GetNodeOutput(nd, OV.Position))
-            R = np.array(mbs.GetNodeOutput(nd, OV.RotationMatrix)).reshape(3, 3) @ self._obj_Roff
+            if self._kernel is not None:  # the pose measure_control gives (evaluated by _contact_data)
+                pos, R = self._kernel.position.copy(), self._kernel.R.copy()
+            else:
+                pos = np.array(mbs.GetNodeOutput(nd, OV.Position))
+                R = np.array(mbs.GetNodeOutput(nd, OV.RotationMatrix)).reshape(3, 3) @ self._obj_Roff
             vel = np.array(mbs.GetNodeOutput(nd, OV.Velocity))
             om = np.array(mbs.GetNodeOutput(nd, OV.AngularVelocity))
         else:
@@ -592,7 +687,10 @@ class Plant:
             mc["f"][:] = f
         if self.sensors.dropouts:
             self._drop_sensor(mc)
-        if self._has_object:
+        if self._kernel is not None:  # evaluated for this state by _contact_wrenches
+            mc["object_position"][:] = self._kernel.position
+            mc["object_R"][:] = self._kernel.R
+        elif self._has_object:
             OV, nd = self._OV, self._obj_node
             mc["object_position"][:] = mbs.GetNodeOutput(nd, OV.Position)
             np.matmul(mbs.GetNodeOutput(nd, OV.RotationMatrix).reshape(3, 3), self._obj_Roff, out=mc["object_R"])
@@ -623,6 +721,7 @@ class Plant:
         self._sims.timeIntegration.startTime = self._t
         try:
             ok = self._solver.InitializeSolver(mbs, self._sims)
+            self._h_set = None
         except Exception as exc:  # noqa: BLE001
             raise PlantError(self._t, f"solver restart failed: {exc}") from exc
         if not ok:
@@ -665,6 +764,7 @@ class Plant:
             raise ValueError("state: sizes do not match this plant (was it saved from a different plant?)")
         self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
         self._version += 1
+        self._h_set = None
         self._t = t
         clock = state.get("clock")
         self._clock = list(clock) if clock is not None and len(clock) == 3 else [t, None, 0]
