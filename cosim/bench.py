@@ -107,7 +107,7 @@ def _cosim_figures(steps: int) -> dict[str, float]:
     cosim_us = res.summary["wall_time_s"] / n * 1e6
     plant_us = tp.t_step / n * 1e6
     # SolveSteps alone on a fresh plant, driven by the recorded torques
-    p = build_plant(sc.robot, sc.grasp, **sc.plant)
+    p = build_plant(sc.robot_model, sc.grasp, **sc.plant)
     mbs, solver, sims, kt = p.mbs, p.solver, p.simulation_settings, p.tree_object
     it = solver.it
     h = p.step_size
@@ -138,7 +138,7 @@ def _exchange_us(steps: int) -> float:
     sc = load_scenario(PAPER)
     sim = CoSimulation(sc)
     tb = sim.table
-    plant = build_plant(sc.robot, sc.grasp, **sc.plant)
+    plant = build_plant(sc.robot_model, sc.grasp, **sc.plant)
     fmu = sim.fmu_factory(sim.fmu_file, sc.fmi_version)
     u, y = np.zeros(tb.n_in), np.zeros(tb.n_out)
     refs = {c.target: SignalProfile(c.target, tb.size(c), sc.references.get(c.target, ())) for c in MASTER_TO_FMU}

@@ -56,7 +56,7 @@ def _plant_substeps(sc: Any) -> int:
     if h is None:
         from plant_exudyn import build_plant
 
-        h = build_plant(sc.robot, sc.grasp, **sc.plant).step_size
+        h = build_plant(sc.robot_model, sc.grasp, **sc.plant).step_size
     return max(1, math.ceil(sc.macro_step / float(h) - 1e-9))
 
 

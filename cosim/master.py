@@ -29,6 +29,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from robot_model.so3 import euler_xyz, rotation_angle
+from robot_model.urdf import RobotModel
 
 from .connections import MASTER_TO_FMU, ConnectionTable
 from .fmu_io import ControllerFMU, FMUError
@@ -56,13 +57,19 @@ _KIND = {  # recording layout of each channel: label kind
 }
 
 
-def default_fmu_path(robot: str, fmi_version: int) -> Path:
-    """The built controller FMU for ``robot`` (``fmu_controller.fmu_path``)."""
+def default_fmu_path(robot: str | RobotModel, fmi_version: int) -> Path:
+    """The built controller FMU for ``robot`` (``fmu_controller.fmu_path``).
+
+    ``robot`` is a shipped robot name, a URDF path or a loaded
+    :class:`~robot_model.urdf.RobotModel` (a scenario's ``robot_model``, with its contact
+    frames).  A URDF robot's FMU is built once into the cache, keyed by the hash of its
+    generated sources (which encode the URDF's content and the contact frames).
+    """
     try:
         from fmu_controller import fmu_path
     except ImportError as exc:  # pragma: no cover - depends on the FMU package
         raise FMUError(f"fmu_controller.fmu_path is not available ({exc}); pass fmu=PATH") from exc
-    return Path(fmu_path(Path(robot).stem if robot.endswith(".urdf") else robot, fmi_version))
+    return Path(fmu_path(robot, fmi_version))
 
 
 def initialize_controller(fmu: CoSimFMU, scenario: Scenario, table: ConnectionTable, refs: Mapping[str, SignalProfile],
@@ -135,11 +142,11 @@ class CoSimulation:
         from robot_model.urdf import load_robot
 
         self.scenario = scenario
-        self.robot = load_robot(scenario.robot)
+        self.robot = scenario.robot_model or load_robot(scenario.robot)
         self.table = ConnectionTable(self.robot)
         self.fmu_factory = fmu_factory or ControllerFMU
         if fmu is None and fmu_factory is None:
-            fmu = default_fmu_path(scenario.robot, scenario.fmi_version)
+            fmu = default_fmu_path(self.robot, scenario.fmi_version)
         self.fmu_file = Path(fmu) if fmu is not None else Path("<test double>")
         if plant_factory is None:
             from plant_exudyn import build_plant as plant_factory  # noqa: N813
@@ -167,7 +174,7 @@ class CoSimulation:
             if isinstance(exc, ScenarioError):
                 raise
         try:
-            return self.plant_factory(sc.robot, sc.grasp, **opts)
+            return self.plant_factory(self.robot, sc.grasp, **opts)
         except (TypeError, ValueError) as exc:  # the plant names the bad option
             raise ScenarioError(f"{sc.source}: bad [plant] table: {exc}") from None
 

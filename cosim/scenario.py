@@ -6,7 +6,7 @@ unknown key or a bad value raises :class:`ScenarioError` naming the dotted key a
 
 Top level::
 
-    name, description, robot, grasp
+    name, description, robot, grasp, contact_frames, contact_kind
     [simulation]   t_end, macro_step, fmi_version, order, record_interval, qd_max, object_drift_max
     [plant]        options passed to plant_exudyn.build_plant (checked against its signature)
     [controller]   FMU parameters by their FMI base name (fmu_controller/variables.py)
@@ -27,7 +27,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from robot_model.urdf import GRASPS
+from robot_model.urdf import GRASPS, RobotModel
 
 from .profiles import Profile, ProfileError, parse_profile
 
@@ -62,7 +62,7 @@ REFERENCE_SIGNALS = {"q_ref": "nq", "y_ref": 6, "F_ref": 6, "f_int_ref": "npairs
 #: Disturbance signals (plant inputs).
 DISTURBANCE_SIGNALS = {"object_wrench": 6}
 
-TOP_KEYS = ("name", "description", "robot", "grasp", "simulation", "plant", "controller", "references", "disturbances")
+TOP_KEYS = ("name", "description", "robot", "grasp", "contact_frames", "contact_kind", "simulation", "plant", "controller", "references", "disturbances")
 
 
 class ScenarioError(ValueError):
@@ -73,7 +73,10 @@ class ScenarioError(ValueError):
 class Scenario:
     """A validated scenario.
 
-    ``controller`` maps FMU parameter names to flat value lists (already converted to the
+    ``robot`` is a shipped robot name or the absolute path of the URDF (a relative path in
+    the file is resolved against the scenario file's folder); ``robot_model`` is the robot
+    loaded from it with the scenario's ``contact_frames``: the one model the FMU build, the
+    plant and the master use.  ``controller`` maps FMU parameter names to flat value lists (already converted to the
     FMU's types: enums to integers, matrices row-major); ``references`` and ``disturbances``
     map signal names to parsed :class:`~cosim.profiles.Profile` lists.
     """
@@ -89,6 +92,15 @@ class Scenario:
     references: dict[str, list[Profile]]
     disturbances: dict[str, list[Profile]]
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
+    robot_model: RobotModel | None = field(repr=False, default=None)
+    #: folder a relative URDF path in ``robot`` is resolved against (the scenario file's)
+    base_dir: Path | None = field(repr=False, default=None)
+
+    def __post_init__(self) -> None:
+        if self.robot_model is None:
+            from robot_model.urdf import load_robot
+
+            self.robot_model = load_robot(self.robot)
 
     @property
     def t_end(self) -> float:
@@ -292,9 +304,45 @@ def _validate_signals(tab: Any, section: str, signals: dict, sizes: dict, where:
     return out
 
 
-def validate(raw: dict[str, Any], source: str) -> Scenario:
-    """Validate a raw scenario dictionary (from TOML) into a :class:`Scenario`."""
-    from robot_model.urdf import load_robot
+_GRASP_KIND = {"two_hand": "rigid", "three_finger": "point"}
+
+
+def _load_scenario_robot(raw: dict[str, Any], where: str, base_dir: Path | None) -> tuple[str, RobotModel]:
+    """``(robot, model)``: the robot name or resolved URDF path, loaded with the contact frames."""
+    from robot_model.urdf import CONTACT_KINDS, load_robot
+
+    robot_name = raw.get("robot", "two_arm_humanoid")
+    if not isinstance(robot_name, str) or not robot_name:
+        raise ScenarioError(f"{where}: 'robot' must be a robot name or a URDF path")
+    if robot_name.lower().endswith(".urdf"):
+        p = Path(robot_name).expanduser()
+        if not p.is_absolute() and base_dir is not None:
+            p = base_dir / p
+        robot_name = str(p.resolve())
+    frames = raw.get("contact_frames")
+    if frames is not None and (not isinstance(frames, list) or not all(isinstance(f, str) for f in frames)
+                               or not frames):
+        raise ScenarioError(f"{where}: 'contact_frames' must be a non-empty list of link names, "
+                            f"e.g. [\"tool0\", \"tool1\"], got {frames!r}")
+    kind = raw.get("contact_kind")
+    if kind is not None and kind not in CONTACT_KINDS:
+        raise ScenarioError(f"{where}: 'contact_kind' must be one of {', '.join(CONTACT_KINDS)}, got {kind!r}")
+    if kind is not None and frames is None:
+        raise ScenarioError(f"{where}: 'contact_kind' applies to 'contact_frames', which is not set")
+    if kind is None and frames is not None:
+        kind = _GRASP_KIND.get(raw.get("grasp"), "rigid")
+    try:
+        return robot_name, load_robot(robot_name, frames, kind)
+    except (ValueError, FileNotFoundError) as exc:
+        raise ScenarioError(f"{where}: 'robot': {exc}") from None
+
+
+def validate(raw: dict[str, Any], source: str, base_dir: Path | None = None) -> Scenario:
+    """Validate a raw scenario dictionary (from TOML) into a :class:`Scenario`.
+
+    ``base_dir``: folder a relative URDF path in ``robot`` is resolved against (the scenario
+    file's folder; default: the working directory).
+    """
 
     where = source
     for key in raw:
@@ -304,16 +352,16 @@ def validate(raw: dict[str, Any], source: str) -> Scenario:
     desc = raw.get("description", "")
     if not isinstance(name, str) or not isinstance(desc, str):
         raise ScenarioError(f"{where}: 'name' and 'description' must be strings")
-    robot_name = raw.get("robot", "two_arm_humanoid")
-    if not isinstance(robot_name, str):
-        raise ScenarioError(f"{where}: 'robot' must be a robot name or a URDF path")
-    try:
-        robot = load_robot(robot_name)
-    except (ValueError, FileNotFoundError) as exc:
-        raise ScenarioError(f"{where}: 'robot': {exc}") from None
+    robot_name, robot = _load_scenario_robot(raw, where, base_dir)
     grasp = raw.get("grasp", robot.grasp)
     if grasp not in GRASPS:
         raise ScenarioError(f"{where}: 'grasp' must be one of {', '.join(GRASPS)}, got {grasp!r}")
+    if robot.n_contacts == 0:
+        raise ScenarioError(f"{where}: 'robot': {robot.urdf_path} has no contact frames: name its contact links "
+                            "rigid_contact_*/point_contact_* or set contact_frames = [\"link\", ...]")
+    if grasp != robot.grasp:
+        raise ScenarioError(f"{where}: 'grasp' = {grasp!r} does not match the robot's {robot.contact_kind} contacts "
+                            f"(use grasp = {robot.grasp!r}" + (", or contact_kind" if robot.contact_frames else "") + ")")
     sim = _validate_simulation(raw.get("simulation", {}), where)
     plant = raw.get("plant", {})
     if not isinstance(plant, dict):
@@ -322,7 +370,7 @@ def validate(raw: dict[str, Any], source: str) -> Scenario:
     sizes = robot.sizes
     refs = _validate_signals(raw.get("references", {}), "references", REFERENCE_SIGNALS, sizes, where)
     dist = _validate_signals(raw.get("disturbances", {}), "disturbances", DISTURBANCE_SIGNALS, sizes, where)
-    return Scenario(name, desc, source, robot_name, grasp, sim, dict(plant), controller, refs, dist, raw)
+    return Scenario(name, desc, source, robot_name, grasp, sim, dict(plant), controller, refs, dist, raw, robot, base_dir)
 
 
 def load_scenario(scenario: str | Path | Mapping[str, Any] | Scenario, overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -342,13 +390,16 @@ def load_scenario(scenario: str | Path | Mapping[str, Any] | Scenario, overrides
     ScenarioError
         Naming the key and the file for unknown keys and bad values.
     """
+    base_dir = None
     if isinstance(scenario, Scenario):
         raw, source = scenario.raw, scenario.source
+        base_dir = scenario.base_dir
     elif isinstance(scenario, Mapping):
         raw, source = dict(scenario), "<dict>"
     else:
         path = scenario_path(scenario)
         source = str(path)
+        base_dir = path.resolve().parent
         try:
             raw = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
@@ -356,4 +407,4 @@ def load_scenario(scenario: str | Path | Mapping[str, Any] | Scenario, overrides
     if overrides:
         raw = apply_overrides(raw, overrides)
         source = f"{source} (with --set {', '.join(f'{k}={v!r}' for k, v in overrides.items())})"
-    return validate(raw, source)
+    return validate(raw, source, base_dir)

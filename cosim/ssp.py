@@ -199,7 +199,6 @@ def export_ssp(scenario: Any, out_dir: str | Path, *, fmu: str | Path | None = N
         ``fmu`` does not exist.
     """
     from fmu_controller.model_description import model_identifier
-    from robot_model.urdf import load_robot
 
     from .master import default_fmu_path
     from .scenario import ScenarioError, load_scenario
@@ -208,8 +207,8 @@ def export_ssp(scenario: Any, out_dir: str | Path, *, fmu: str | Path | None = N
     if fmi_version != 2:
         raise ScenarioError(f"{sc.source}: export-ssp writes SSP 1.0 with the FMI 2 FMU (SSP 1.0 parameter "
                             f"values are scalars; the FMI 3 FMU has arrays), got FMI {fmi_version}")
-    robot = load_robot(sc.robot)
-    fmu_file = Path(fmu) if fmu is not None else default_fmu_path(sc.robot, 2)
+    robot = sc.robot_model
+    fmu_file = Path(fmu) if fmu is not None else default_fmu_path(sc.robot_model, 2)
     if not fmu_file.is_file():
         raise FileNotFoundError(f"controller FMU not found: {fmu_file}")
     from fmpy import read_model_description

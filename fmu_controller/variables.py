@@ -131,7 +131,8 @@ VARIABLES: tuple[Var, ...] = (
         "singular values of J_hat below this are damped (regularised pseudoinverse)", 0.0),
     Var("pinv_lambda_max", "Real", "parameter", "tunable", (), 1e-2, "",
         "largest damping factor of the regularised pseudoinverse", 0.0),
-    Var("tau_max", "Real", "parameter", "tunable", ("nq",), 0.0, "N.m", "joint torque limits |tau_i| <= tau_max_i (0: none)", 0.0),
+    Var("tau_max", "Real", "parameter", "tunable", ("nq",), lambda robot: robot.default_tau_max, "N.m",
+        "joint torque limits |tau_i| <= tau_max_i (0: none); default: the URDF effort limits", 0.0),
     Var("gravity", "Real", "parameter", "fixed", (3,), lambda robot: list(robot.gravity), "m/s2", "gravity vector, world frame"),
 )
 

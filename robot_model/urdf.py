@@ -15,6 +15,14 @@ Conventions (see ``docs/architecture.md``):
   ``rigid_contact_`` (a hand grasp transmitting force and torque, 6 rows of ``x``) or
   ``point_contact_`` (a fingertip transmitting force only, 3 rows).  Contacts are ordered as
   they appear in the file.  All contacts of one robot must be of the same kind.
+* A stock URDF without such names takes ``contact_frames`` instead (:func:`load_robot`,
+  ``--contact-frame`` of ``python -m fmu_controller build``, ``contact_frames`` in a
+  scenario): existing links (e.g. ``tool0``), in the order given, all of one
+  ``contact_kind``; the named links replace any ``rigid_contact_``/``point_contact_`` frames.
+* ``<mimic>`` joints and ``floating``/``planar`` joints are rejected (error naming the joint
+  and the file).
+* The effort limits ``<limit effort=...>`` are :attr:`RobotModel.effort_limits`, the default
+  ``tau_max`` of the controller FMU.
 
 Each movable joint ``i`` has a frame attached to its child body.  Its pose relative to its
 parent joint's frame (or the base frame) at ``q_i = 0`` is ``(origin_R, origin_p)``; the joint
@@ -43,6 +51,8 @@ __all__ = [
     "robot_urdf_path",
     "rpy_to_matrix",
     "documented_q0",
+    "CONTACT_KINDS",
+    "parse_contact_frames",
 ]
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
@@ -54,6 +64,8 @@ GRASPS: tuple[str, ...] = ("two_hand", "three_finger")
 
 RIGID_PREFIX = "rigid_contact_"
 POINT_PREFIX = "point_contact_"
+#: Contact kinds: ``rigid`` (a hand, force and torque) and ``point`` (a fingertip, force).
+CONTACT_KINDS: tuple[str, ...] = ("rigid", "point")
 
 
 def rpy_to_matrix(rpy: Sequence[float]) -> np.ndarray:
@@ -110,6 +122,30 @@ class RobotModel:
     joints: tuple[Joint, ...]
     contacts: tuple[Contact, ...]
     gravity: np.ndarray  #: world gravity, m/s^2
+    #: the links named as contacts by the caller (``contact_frames`` of :func:`load_robot`),
+    #: empty if the contacts come from ``rigid_contact_``/``point_contact_`` link names
+    contact_frames: tuple[str, ...] = ()
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """URDF effort limits ``<limit effort=...>`` per joint in the order of ``q`` (N m or N).
+
+        ``inf`` for a joint without one.  The one place the limits are read: the controller
+        FMU's default ``tau_max`` (0, i.e. no limit, where this is ``inf``) and the plant's
+        torque saturation use it.
+        """
+        return np.array([j.effort for j in self.joints], dtype=float)
+
+    @property
+    def default_tau_max(self) -> list[float]:
+        """Default ``tau_max`` of the FMU: :attr:`effort_limits`, 0 (no clipping) where infinite."""
+        return [float(e) if math.isfinite(e) else 0.0 for e in self.effort_limits]
+
+    def joint_table(self) -> list[dict]:
+        """One row per movable joint in the order of ``q``: index (1-based, as ``q1``), name,
+        type, axis (in the joint frame), lower/upper limit, effort limit."""
+        return [dict(index=i + 1, name=j.name, type=j.kind, axis=tuple(float(a) for a in j.axis),
+                     lower=j.lower, upper=j.upper, effort=j.effort) for i, j in enumerate(self.joints)]
 
     @property
     def nq(self) -> int:
@@ -228,18 +264,69 @@ def _combine(m1, c1, I1, m2, c2, I2):
     return m, c, shift(m1, c1, I1) + shift(m2, c2, I2)
 
 
-def load_robot(robot: str | Path) -> RobotModel:
+def parse_contact_frames(frames: Sequence[str] | None, kind: str | None = None) -> tuple[tuple[str, str], ...]:
+    """``[(link, kind), ...]`` from names ``NAME`` or ``NAME:KIND`` and a default ``kind``.
+
+    ``kind`` (default ``rigid``) applies to names without ``:KIND``.  Raises ``ValueError``
+    for an unknown kind, an empty or repeated name.
+    """
+    if kind is None:
+        kind = "rigid"
+    if kind not in CONTACT_KINDS:
+        raise ValueError(f"contact kind {kind!r}: use one of {', '.join(CONTACT_KINDS)}")
+    out: list[tuple[str, str]] = []
+    for f in frames or ():
+        if not isinstance(f, str):
+            raise ValueError(f"contact frame {f!r}: give a link name (NAME or NAME:KIND)")
+        name, _, k = f.partition(":")
+        name, k = name.strip(), (k.strip() or kind)
+        if not name:
+            raise ValueError(f"contact frame {f!r}: empty link name")
+        if k not in CONTACT_KINDS:
+            raise ValueError(f"contact frame {f!r}: kind {k!r}, use one of {', '.join(CONTACT_KINDS)}")
+        if name in (n for n, _ in out):
+            raise ValueError(f"contact frame {name!r} is given twice")
+        out.append((name, k))
+    return tuple(out)
+
+
+def load_robot(robot: str | Path, contact_frames: Sequence[str] | None = None,
+               contact_kind: str | None = None) -> RobotModel:
     """Load a shipped robot by name or any URDF file into a :class:`RobotModel`.
 
-    Raises ``ValueError`` with the file name for anything the loader does not support.
+    Parameters
+    ----------
+    robot
+        Shipped robot name (:data:`SHIPPED_ROBOTS`) or a URDF path.
+    contact_frames
+        Links of the URDF to use as the contact frames, in this order (``NAME`` or
+        ``NAME:KIND``), e.g. ``["tool0", "tool1"]`` for a stock two-arm URDF.  The contact
+        is the link's frame (origin and axes).  Replaces the ``rigid_contact_*`` /
+        ``point_contact_*`` frames.  Default: those frames.
+    contact_kind
+        ``rigid`` (default) or ``point``, for the names without ``:KIND``.
+
+    Raises
+    ------
+    ValueError
+        One line, naming the file, for anything the loader does not support: malformed
+        XML, a ``<mimic>`` joint, a floating or planar joint, an unknown contact frame, ...
+    FileNotFoundError
+        The URDF file does not exist.
     """
     path = robot_urdf_path(robot)
+    try:
+        frames = parse_contact_frames(contact_frames, contact_kind)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise ValueError(f"{path}: not valid XML: {exc}") from exc
+    if root.tag != "robot":
+        raise ValueError(f"{path}: not a URDF (root element <{root.tag}>, expected <robot>)")
     try:
-        return _load(path, root)
+        return _load(path, root, frames)
     except ValueError as exc:
         msg = str(exc)
         raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from exc
@@ -255,11 +342,18 @@ def _link_of(j: ET.Element, tag: str, links: dict) -> str:
     return name
 
 
-def _load(path: Path, root: ET.Element) -> RobotModel:
+def _load(path: Path, root: ET.Element, frames: tuple[tuple[str, str], ...] = ()) -> RobotModel:
     links = {l.get("name"): l for l in root.findall("link")}
     jels = root.findall("joint")
     seen_children: dict[str, str] = {}
     for j in jels:
+        kind = j.get("type")
+        if j.find("mimic") is not None:
+            raise ValueError(f"joint {j.get('name')!r} is a <mimic> joint, which is not supported "
+                             "(every movable joint must be independently actuated)")
+        if kind in ("floating", "planar"):
+            raise ValueError(f"joint {j.get('name')!r} is a {kind} joint, which is not supported "
+                             "(fixed-base trees of revolute, continuous, prismatic and fixed joints only)")
         _link_of(j, "parent", links)
         child = _link_of(j, "child", links)
         if child in seen_children:
@@ -272,6 +366,12 @@ def _load(path: Path, root: ET.Element) -> RobotModel:
     roots = [n for n in links if n not in children]
     if len(roots) != 1:
         raise ValueError(f"{path}: expected exactly one root link, found {roots}")
+    for name, _ in frames:
+        if name not in links:
+            raise ValueError(f"unknown contact frame {name!r}: no link of that name "
+                             f"(links: {', '.join(sorted(n for n in links if n))})")
+        if name == roots[0]:
+            raise ValueError(f"contact frame {name!r} is the root link (fixed to the base)")
 
     # Each link is attached to (owner joint index, R, p) relative to the owner joint frame.
     attach: dict[str, tuple[int, np.ndarray, np.ndarray]] = {roots[0]: (-1, np.eye(3), np.zeros(3))}
@@ -296,7 +396,7 @@ def _load(path: Path, root: ET.Element) -> RobotModel:
             R_in_owner, p_in_owner = Rpo @ Rj, Rpo @ pj + ppo
             if kind == "fixed":
                 attach[child] = (owner, R_in_owner, p_in_owner)
-                if child.startswith(RIGID_PREFIX) or child.startswith(POINT_PREFIX):
+                if not frames and (child.startswith(RIGID_PREFIX) or child.startswith(POINT_PREFIX)):
                     if owner < 0:
                         raise ValueError(f"{path}: contact {child} is fixed to the base")
                     contacts.append(
@@ -330,6 +430,15 @@ def _load(path: Path, root: ET.Element) -> RobotModel:
                 bodies[own] = list(_combine(b[0], b[1], b[2], m, Rl @ c + pl, Rl @ I @ Rl.T))
         if not progressed:
             raise ValueError(f"{path}: joints {[j.get('name') for j in pending]} are not connected to the root")
+    if frames:
+        contacts = []
+        for name, ck in frames:
+            owner, Rc, pc = attach[name]
+            if owner < 0:
+                raise ValueError(f"contact frame {name!r} is fixed to the base (no movable joint before it)")
+            contacts.append(Contact(name, ck, owner, Rc, pc))
+        if len({c.kind for c in contacts}) > 1:
+            raise ValueError(f"contact frames {[n for n, _ in frames]} mix rigid and point kinds; use one kind per robot")
     kinds = {c.kind for c in contacts}
     if len(kinds) > 1:
         raise ValueError(f"{path}: mixes rigid_contact_ and point_contact_ frames; use one kind per robot")
@@ -338,7 +447,7 @@ def _load(path: Path, root: ET.Element) -> RobotModel:
     )
     return RobotModel(
         name=root.get("name", path.stem), urdf_path=path, joints=frozen, contacts=tuple(contacts),
-        gravity=np.array([0.0, 0.0, -9.81]),
+        gravity=np.array([0.0, 0.0, -9.81]), contact_frames=tuple(f"{n}:{k}" for n, k in frames),
     )
 
 

@@ -126,7 +126,7 @@ def operating_point(scenario: Any, overrides: Mapping[str, Any] | None = None, *
     t_end = (n_op + 1) * H  # the run is stopped at the macro step n_op, before it ends
     run_sc = load_scenario(scenario, {**dict(overrides or {}), "simulation.order": "gauss-seidel",
                                       "simulation.t_end": t_end, "simulation.record_interval": t_end})
-    path = Path(fmu) if fmu is not None else default_fmu_path(sc.robot, sc.fmi_version)
+    path = Path(fmu) if fmu is not None else default_fmu_path(sc.robot_model, sc.fmi_version)
     held: list[_HoldingFMU] = []
     plants: list[Plant] = []
 

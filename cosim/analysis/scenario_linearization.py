@@ -50,7 +50,6 @@ GROUPS = {
 
 def _group_overrides(sc: Any, plant: Any, params: tuple[str, tuple[str, ...]], rel: float) -> dict[str, Any]:
     from fmu_controller.variables import VARIABLES, start_values
-    from robot_model.urdf import load_robot
 
     section, names = params
     ov: dict[str, Any] = {}
@@ -60,7 +59,7 @@ def _group_overrides(sc: Any, plant: Any, params: tuple[str, tuple[str, ...]], r
             if v is not None:
                 ov[f"plant.{k}"] = float(v) * (1 + rel)
         return ov
-    robot = load_robot(sc.robot)
+    robot = sc.robot_model
     var = {v.name: v for v in VARIABLES}
     for k in names:
         if k not in var:
