@@ -243,9 +243,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"cosim: {exc}", file=sys.stderr)
         return 1
     except Exception as exc:  # FMUError (missing/incompatible FMU) and plant construction errors
+        from fmu_controller.build import BuildError
+
         from .fmu_io import FMUError
 
-        if isinstance(exc, FMUError) or type(exc).__name__ == "PlantError":
+        if isinstance(exc, (FMUError, BuildError)) or type(exc).__name__ == "PlantError":
             print(f"cosim: {exc}", file=sys.stderr)
             return 1
         raise

@@ -1,13 +1,23 @@
 """Command line of the controller FMU build.
 
-``python -m fmu_controller build --out DIR [--robot NAME|URDF ...] [--fmi 2 3]`` writes
+``python -m fmu_controller build --out DIR [--robot NAME|URDF ...] [--fmi 2 3]
+[--contact-frame LINK[:KIND] ...] [--contact-kind rigid|point]`` writes
 ``DIR/<robot>_fmi2.fmu`` and ``DIR/<robot>_fmi3.fmu`` for every shipped robot (or the
-given ones) and prints their paths, one per line.  Exit status 0 on success, 1 if a build
-failed (compiler message on stderr), 2 for bad arguments (unknown robot, missing URDF).
+given ones) and prints their paths, one per line.  ``--contact-frame`` (repeatable, in
+order) makes existing links of a stock URDF (e.g. ``tool0``) the contact frames.
+
+``python -m fmu_controller joints --robot NAME|URDF`` prints the joints in the order of
+``q``: index, name, type, axis, lower and upper limit, effort limit (the default
+``tau_max``), then the contact frames.
+
+Exit status 0 on success, 1 if a build failed (compiler message on stderr), 2 for bad
+arguments (unknown robot, missing or unsupported URDF, unknown contact frame), with a
+one-line message.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from typing import Sequence
 
@@ -25,20 +35,65 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--robot", nargs="+", metavar="NAME|URDF",
                    help=f"shipped robot name(s) or URDF path(s); default: all shipped ({', '.join(available_robots())})")
     b.add_argument("--fmi", nargs="+", type=int, choices=(2, 3), default=[2, 3], help="FMI version(s), default: 2 3")
+    for q in (b, sub.add_parser("joints", help="print a robot's joints (the order of q) and contact frames")):
+        if q is not b:
+            q.add_argument("--robot", required=True, metavar="NAME|URDF", help="shipped robot name or URDF path")
+        q.add_argument("--contact-frame", action="append", default=None, metavar="LINK[:KIND]",
+                       help="use this existing link as a contact frame (repeatable, in order); KIND rigid or point")
+        q.add_argument("--contact-kind", choices=("rigid", "point"), default=None,
+                       help="kind of the --contact-frame links without :KIND (default rigid)")
     return p
+
+
+def _model(robot: str, args: argparse.Namespace):
+    from robot_model.urdf import load_robot
+
+    try:
+        return load_robot(robot, args.contact_frame, args.contact_kind)
+    except FileNotFoundError as exc:
+        raise ValueError(f"robot {robot!r} not found ({exc}): give a shipped robot name "
+                         f"({', '.join(available_robots())}) or the path of a URDF file") from None
+
+
+def _lim(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{x:g}"
+
+
+def _joints(args: argparse.Namespace) -> int:
+    model = _model(args.robot, args)
+    print(f"# {model.name} ({model.urdf_path}): {model.nq} joints, q1..q{model.nq} in this order")
+    print(f"{'index':>5}  {'name':<24} {'type':<10} {'axis':<18} {'lower':>9} {'upper':>9} {'effort':>9}")
+    for row in model.joint_table():
+        axis = " ".join(f"{a:g}" for a in row["axis"])
+        print(f"{row['index']:>5}  {row['name']:<24} {row['type']:<10} {axis:<18} {_lim(row['lower']):>9} "
+              f"{_lim(row['upper']):>9} {_lim(row['effort']):>9}")
+    kinds = f"{model.contact_kind}, {model.contact_rows} rows each" if model.contacts else "none"
+    print(f"# contacts ({kinds}): " + (", ".join(c.name for c in model.contacts) or "-"))
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     args = _parser().parse_args(argv)
+    if args.command == "joints":
+        try:
+            return _joints(args)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     robots = args.robot or available_robots()
     if not robots:
         print("error: no shipped robot URDF found in robot_model/robots/", file=sys.stderr)
         return 2
     for robot in robots:
+        try:
+            model = _model(robot, args)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         for version in args.fmi:
             try:
-                path = build_fmu(robot, version, args.out)
+                path = build_fmu(model, version, args.out)
             except ValueError as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2
