@@ -105,6 +105,9 @@ def _collect_files(study: Study, points: Sequence[StudyPoint], fmu: str | Path |
     sp = scenario_path(study.scenario)
     files: dict[str, tuple[str, bytes]] = {"scenario": (sp.name, sp.read_bytes())}
     fmu_of: dict[str, str] = {}
+    robot = load_scenario(study.scenario).robot
+    if robot.lower().endswith(".urdf"):  # the worker's copy of the scenario finds its URDF by this file
+        files["urdf"] = (Path(robot).name, Path(robot).read_bytes())
     if fmu is not None:
         files["fmu"] = (Path(fmu).name, Path(fmu).read_bytes())
         return files, {pt.id: "fmu" for pt in points}
@@ -146,7 +149,10 @@ def run_point(task: Mapping[str, Any], files: Mapping[str, tuple[str, bytes]]) -
 
         scen = _materialize(*files["scenario"])
         fmu = _materialize(*files[task["fmu"]])
-        res = run_scenario(scen, None, fmu=fmu, overrides=dict(task["overrides"]), progress=False, plots=False)
+        ov = dict(task["overrides"])
+        if "urdf" in files:
+            ov = {"robot": str(_materialize(*files["urdf"])), **ov}
+        res = run_scenario(scen, None, fmu=fmu, overrides=ov, progress=False, plots=False)
         out["summary"] = _jsonable(res.summary)
         if task.get("timeseries"):
             buf = io.BytesIO()
