@@ -93,7 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         for version in args.fmi:
             try:
-                path = build_fmu(model, version, args.out)
+                # a name or path as given unless contact frames make a model of its own
+                path = build_fmu(model if args.contact_frame else robot, version, args.out)
             except ValueError as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2

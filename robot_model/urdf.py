@@ -352,7 +352,7 @@ def _load(path: Path, root: ET.Element, frames: tuple[tuple[str, str], ...] = ()
             raise ValueError(f"joint {j.get('name')!r} is a <mimic> joint, which is not supported "
                              "(every movable joint must be independently actuated)")
         if kind in ("floating", "planar"):
-            raise ValueError(f"joint {j.get('name')!r} is a {kind} joint, which is not supported "
+            raise ValueError(f"joint {j.get('name')!r} is a {kind} joint: unsupported type {kind!r} "
                              "(fixed-base trees of revolute, continuous, prismatic and fixed joints only)")
         _link_of(j, "parent", links)
         child = _link_of(j, "child", links)

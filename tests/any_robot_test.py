@@ -119,7 +119,7 @@ def test_bad_contact_frames(tmp_path, frames, kind, msg):
 
 @pytest.mark.parametrize("joint2, extra, msg", [
     ('type="revolute"', '<mimic joint="j1" multiplier="1"/>', "joint 'j2' is a <mimic> joint"),
-    ('type="floating"', "", "joint 'j2' is a floating joint"),
+    ('type="floating"', "", "joint 'j2' is a floating joint: unsupported type"),
     ('type="planar"', "", "joint 'j2' is a planar joint"),
 ])
 def test_unsupported_joints_named(tmp_path, joint2, extra, msg):
@@ -242,7 +242,7 @@ def _bad_inputs(d: Path) -> dict[str, tuple[str, list[str], str]]:
         "unknown": ("no_such_robot", [], "unknown robot 'no_such_robot'"),
         "malformed": (str(d / "malformed.urdf"), ["tool0"], "not valid XML"),
         "mimic": (str(d / "mimic.urdf"), ["tool0"], "joint 'j2' is a <mimic> joint"),
-        "floating": (str(d / "floating.urdf"), ["tool0"], "joint 'j2' is a floating joint"),
+        "floating": (str(d / "floating.urdf"), ["tool0"], "joint 'j2' is a floating joint: unsupported type"),
         "frame": (str(d / "arms.urdf"), ["tool0", "tool9"], "unknown contact frame 'tool9'"),
     }
 

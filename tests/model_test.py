@@ -167,6 +167,9 @@ def setup_state(inst, robot, rng, scale=1.0):
     inst["y_ref"] = inst["y_est"] + rng.normal(scale=0.02, size=6)
     inst["F_ref"] = rng.normal(scale=1.0, size=6)
     inst["Kj"] = rng.uniform(0, 50, nq)
+    # the oracles are the unclipped law: these random states may ask for more than the URDF
+    # effort limits, the default tau_max (clipping has its own test below)
+    inst["tau_max"] = np.zeros(nq)
     return inst["q"].copy(), inst["qd"].copy()
 
 
