@@ -323,6 +323,8 @@ def load_robot(robot: str | Path, contact_frames: Sequence[str] | None = None,
         root = ET.parse(path).getroot()
     except ET.ParseError as exc:
         raise ValueError(f"{path}: not valid XML: {exc}") from exc
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from exc
     if root.tag != "robot":
         raise ValueError(f"{path}: not a URDF (root element <{root.tag}>, expected <robot>)")
     try:
