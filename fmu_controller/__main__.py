@@ -8,11 +8,19 @@ host's and every one whose cross compiler is installed); each platform not built
 on stderr with the reason (``not built for x86_64-windows: cross compiler
 x86_64-w64-mingw32-gcc not found``).  Exit status 0 on success, 1 if a build failed
 (compiler message on stderr) or an explicitly asked-for platform cannot be built, 2 for bad
-arguments (unknown robot or platform, missing URDF).
+arguments (unknown robot or platform, missing or unsupported URDF, unknown contact frame),
+with a one-line message.  ``--contact-frame LINK[:KIND] ...`` (repeatable, in order) with
+``--contact-kind rigid|point`` makes existing links of a stock URDF (e.g. ``tool0``) the
+contact frames.
+
+``python -m fmu_controller joints --robot NAME|URDF`` prints the joints in the order of
+``q``: index, name, type, axis, lower and upper limit, effort limit (the default
+``tau_max``), then the contact frames.
 """
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from typing import Sequence
 
@@ -34,12 +42,52 @@ def _parser() -> argparse.ArgumentParser:
                    help="binaries in the FMUs: auto (default: the host's and every platform whose cross compiler "
                         "is found; the others are named on stderr), native, all (each required) or a "
                         f"comma-separated list of {', '.join(PLATFORMS)}")
+    for q in (b, sub.add_parser("joints", help="print a robot's joints (the order of q) and contact frames")):
+        if q is not b:
+            q.add_argument("--robot", required=True, metavar="NAME|URDF", help="shipped robot name or URDF path")
+        q.add_argument("--contact-frame", action="append", default=None, metavar="LINK[:KIND]",
+                       help="use this existing link as a contact frame (repeatable, in order); KIND rigid or point")
+        q.add_argument("--contact-kind", choices=("rigid", "point"), default=None,
+                       help="kind of the --contact-frame links without :KIND (default rigid)")
     return p
+
+
+def _model(robot: str, args: argparse.Namespace):
+    from robot_model.urdf import load_robot
+
+    try:
+        return load_robot(robot, args.contact_frame, args.contact_kind)
+    except FileNotFoundError as exc:
+        raise ValueError(f"robot {robot!r} not found ({exc}): give a shipped robot name "
+                         f"({', '.join(available_robots())}) or the path of a URDF file") from None
+
+
+def _lim(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{x:g}"
+
+
+def _joints(args: argparse.Namespace) -> int:
+    model = _model(args.robot, args)
+    print(f"# {model.name} ({model.urdf_path}): {model.nq} joints, q1..q{model.nq} in this order")
+    print(f"{'index':>5}  {'name':<24} {'type':<10} {'axis':<18} {'lower':>9} {'upper':>9} {'effort':>9}")
+    for row in model.joint_table():
+        axis = " ".join(f"{a:g}" for a in row["axis"])
+        print(f"{row['index']:>5}  {row['name']:<24} {row['type']:<10} {axis:<18} {_lim(row['lower']):>9} "
+              f"{_lim(row['upper']):>9} {_lim(row['effort']):>9}")
+    kinds = f"{model.contact_kind}, {model.contact_rows} rows each" if model.contacts else "none"
+    print(f"# contacts ({kinds}): " + (", ".join(c.name for c in model.contacts) or "-"))
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     args = _parser().parse_args(argv)
+    if args.command == "joints":
+        try:
+            return _joints(args)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     robots = args.robot or available_robots()
     if not robots:
         print("error: no shipped robot URDF found in robot_model/robots/", file=sys.stderr)
@@ -61,9 +109,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                       file=sys.stderr)
     print(f"platforms: {', '.join(platforms)}", file=sys.stderr)
     for robot in robots:
+        try:
+            model = _model(robot, args)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
         for version in args.fmi:
             try:
-                path = build_fmu(robot, version, args.out, platforms=platforms)
+                # a name or path as given unless contact frames make a model of its own
+                path = build_fmu(model if args.contact_frame else robot, version, args.out, platforms=platforms)
             except ValueError as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 2
