@@ -284,7 +284,7 @@ class Plant:
         self._tau_limit = None
         self._sat_time = 0.0
         if sat:
-            eff = np.array([j.effort for j in self.robot.joints], dtype=float)  # URDF <limit effort=...>
+            eff = self.robot.effort_limits  # URDF <limit effort=...>, inf where none
             self._tau_limit = sat[0]["scale"] * eff  # inf where the URDF gives no limit
             self._sat_time = sat[0]["time"]
         self._n_steps = 0
