@@ -130,7 +130,9 @@ class ConnectionTable:
             buf[s] = measurement[name]
 
     def input_names(self) -> list[str]:
+        """FMU input names of the table, in buffer order."""
         return [c.target for c, _ in self.inputs]
 
     def output_names(self) -> list[str]:
+        """FMU output names of the table, in buffer order."""
         return [c.source for c, _ in self.outputs]

@@ -79,6 +79,9 @@ class ControllerFMU:
                 entry["vrs"].append(v.valueReference)
                 entry["n"] += n
         self._instantiated = False
+        # terminate is allowed only from step mode: after a successful exitInitializationMode
+        # and before any call returned an error (strict FMI error states, docs/architecture.md)
+        self._stepping = False
         self._in_ptr = self._out_ptr = None
 
     # ----------------------------------------------------------------- lifecycle
@@ -94,6 +97,7 @@ class ControllerFMU:
         self._t0 = start_time
 
     def enter_initialization(self) -> None:
+        """Enter initialization mode (FMI 3: at the start time given to :meth:`instantiate`)."""
         try:
             if self.fmi_version == 2:
                 self.fmu.enterInitializationMode()
@@ -103,18 +107,21 @@ class ControllerFMU:
             raise FMUError(f"enterInitializationMode failed: {exc}") from exc
 
     def exit_initialization(self) -> None:
+        """Exit initialization mode: the FMU checks its parameters and captures the grasp."""
         try:
             self.fmu.exitInitializationMode()
+            self._stepping = True
         except Exception as exc:
             raise FMUError(f"exitInitializationMode failed (check the parameters; the FMU log says why): {exc}") from exc
 
     def close(self) -> None:
-        """Terminate and free the instance, remove the extracted files."""
+        """Terminate (from step mode only) and free the instance, remove the extracted files."""
         if self._instantiated:
-            try:
-                self.fmu.terminate()
-            except Exception:
-                pass
+            if self._stepping:
+                try:
+                    self.fmu.terminate()
+                except Exception:
+                    pass
             try:
                 self.fmu.freeInstance()
             except Exception:
@@ -124,6 +131,7 @@ class ControllerFMU:
 
     # ----------------------------------------------------------------- variables
     def size(self, name: str) -> int:
+        """Number of elements of the FMU variable ``name`` (base name, e.g. ``q``)."""
         if name not in self.vars:
             raise FMUError(f"{self.path.name} has no variable '{name}'")
         return self.vars[name]["n"]
@@ -150,9 +158,11 @@ class ControllerFMU:
         except FMUError:
             raise
         except Exception as exc:
+            self._stepping = False
             raise FMUError(f"setting '{name}' = {vals} failed: {exc}") from exc
 
     def get_values(self, name: str) -> list:
+        """Values of one (scalar or array) variable, in element order (the friendly fmpy API)."""
         e = self.vars.get(name)
         if e is None:
             raise FMUError(f"{self.path.name} has no variable '{name}'")
@@ -213,6 +223,7 @@ class ControllerFMU:
     def _status_error(self, call: str, status: int) -> FMUError:
         names = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
         name = names[status] if 0 <= status < len(names) else str(status)
+        self._stepping = False  # the instance is in the FMI Error state (or lenient: no terminate needed)
         return FMUError(f"fmi{self.fmi_version}{call} returned {name} (status {status}); the FMU log says why")
 
     def set_inputs(self) -> None:

@@ -34,7 +34,7 @@ from robot_model.urdf import RobotModel
 from .connections import MASTER_TO_FMU, ConnectionTable
 from .fmu_io import ControllerFMU, FMUError
 from .profiles import SignalProfile
-from .protocols import CoSimFMU, Plant
+from .protocols import CoSimFMU, FaultPlant, LeanPlant, Plant
 from .results import Channel, Recorder, Result, element_labels, write_json_atomic
 from .scenario import DISTURBANCE_SIGNALS, Scenario, ScenarioError, load_scenario
 
@@ -249,9 +249,12 @@ class CoSimulation:
 
         # the plant evaluates the disturbance at its own internal steps (exact profile times)
         plant = self._build_plant(None if dist is None else (lambda tt: dist.evaluate(tt).copy()))
+        if sc.faults and not isinstance(plant, FaultPlant):
+            raise ScenarioError(f"{sc.source}: [[faults]] need a plant that injects them (FaultPlant), "
+                                f"{type(plant).__name__} does not")
         # the lean per-step measurement (q, qd, f and the object pose) where the plant has one;
         # the recorded extras are read at record instants only
-        lean = callable(getattr(plant, "measure_control", None)) and callable(getattr(plant, "measure_extras", None))
+        lean = isinstance(plant, LeanPlant)
         measure = plant.measure_control if lean else plant.measure
         fmu = self.fmu_factory(self.fmu_file, sc.fmi_version)
         u = np.zeros(tb.n_in)

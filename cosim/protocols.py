@@ -5,6 +5,9 @@
     from a plant: time, stepping, measurement, state save/restore, and the dynamic state as a
     vector with its rate.  ``plant_exudyn.Plant`` implements it (tested in
     ``tests/plant_test.py``), and so does the toy plant of the analysis tests.
+:class:`LeanPlant`, :class:`FaultPlant`
+    A plant with the lean per-step measurement of the hot loop, and one that injects faults
+    (``plant_exudyn.Plant`` is both).
 :class:`CoSimFMU`
     What the master needs from the controller FMU wrapper (:class:`cosim.fmu_io.ControllerFMU`).
 :class:`SampledController`
@@ -21,7 +24,7 @@ from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Plant", "CoSimFMU", "SampledController"]
+__all__ = ["Plant", "LeanPlant", "FaultPlant", "CoSimFMU", "SampledController"]
 
 
 @runtime_checkable
@@ -66,6 +69,33 @@ class Plant(Protocol):
 
     def state_rate(self, x: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The continuous rate ``x' = f(x, tau)``; leaves the plant's state unchanged."""
+        ...
+
+
+@runtime_checkable
+class LeanPlant(Plant, Protocol):
+    """A :class:`Plant` with a lean per-step measurement for the co-simulation hot loop.
+
+    The master calls :meth:`measure_control` every macro step and :meth:`measure_extras` only at
+    record instants; together they hold what :meth:`Plant.measure` returns.  A plant without
+    them is measured with :meth:`Plant.measure` every step.
+    """
+
+    def measure_control(self) -> Mapping[str, np.ndarray]:
+        """``q``, ``qd``, ``f``, ``object_position`` and ``object_R`` (buffers the next call overwrites)."""
+        ...
+
+    def measure_extras(self) -> Mapping[str, np.ndarray]:
+        """The recorded extras: object twist, contact deflections and relative velocities."""
+        ...
+
+
+@runtime_checkable
+class FaultPlant(Plant, Protocol):
+    """A :class:`Plant` that injects the scenario's ``[[faults]]`` (the plant option ``faults``)."""
+
+    def fault_report(self) -> dict[str, Any]:
+        """What the faults did so far (``faults``, ``saturated_fraction``, ``saturated_steps_per_joint``)."""
         ...
 
 

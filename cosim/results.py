@@ -69,6 +69,7 @@ class Channel:
 
     @property
     def size(self) -> int:
+        """Number of scalar columns of the channel."""
         return len(self.labels)
 
 
@@ -96,6 +97,7 @@ class Recorder:
 
     @property
     def time(self) -> np.ndarray:
+        """Recorded times, s (a view of the rows written so far)."""
         return self.data[: self.n, 0]
 
     def get(self, name: str) -> np.ndarray:
@@ -169,14 +171,17 @@ class Result:
 
     @property
     def ok(self) -> bool:
+        """True when the run finished without a failure."""
         return self.summary.get("status") == "ok"
 
     @property
     def time(self) -> np.ndarray:
+        """Recorded times, s."""
         return self.recorder.time
 
     @property
     def arrays(self) -> dict[str, np.ndarray]:
+        """Every recorded channel by name, rows in time order."""
         return {name: self.recorder.get(name) for name in self.recorder.channels}
 
     def __getitem__(self, name: str) -> np.ndarray:

@@ -109,14 +109,17 @@ class Scenario:
 
     @property
     def t_end(self) -> float:
+        """End time of the run, s (``simulation.t_end``)."""
         return float(self.simulation["t_end"])
 
     @property
     def macro_step(self) -> float:
+        """Communication step H, s (``simulation.macro_step``)."""
         return float(self.simulation["macro_step"])
 
     @property
     def fmi_version(self) -> int:
+        """FMI version of the controller FMU, 2 or 3 (``simulation.fmi_version``)."""
         return int(self.simulation["fmi_version"])
 
 

@@ -33,6 +33,7 @@ class BeamParameters:
 
     @property
     def area(self) -> float:
+        """Cross-section area, m^2 (width times height)."""
         return self.width * self.height
 
     @property
@@ -47,6 +48,7 @@ class BeamParameters:
 
     @property
     def G(self) -> float:
+        """Shear modulus, Pa: E / (2 (1 + nu))."""
         return self.E / (2.0 * (1.0 + self.nu))
 
     @property

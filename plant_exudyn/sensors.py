@@ -104,8 +104,10 @@ class SensorModel:
         return None
 
     def get_state(self) -> dict:
+        """The noise generator and filter states (a copy), for an exact continuation."""
         return {"rng": copy.deepcopy(self.rng.bit_generator.state), "state": {k: v.copy() for k, v in self.state.items()}}
 
     def set_state(self, s: Mapping) -> None:
+        """Restore a state returned by :meth:`get_state`."""
         self.rng.bit_generator.state = copy.deepcopy(s["rng"])
         self.state = {k: np.array(v, dtype=float) for k, v in s["state"].items()}

@@ -48,39 +48,12 @@ def modules() -> list[tuple[str, Path]]:
     return out
 
 
-#: Public methods without a docstring on the day this test was written, in files other open
-#: changes of issue 12 are editing or moving.  A ratchet: a new gap fails, and so does an entry
-#: here that is no longer a gap (delete it).  Module-level functions and classes have no gaps.
-METHOD_GAPS: frozenset[str] = frozenset({
-    "plant_exudyn.flexible.BeamParameters.area", "plant_exudyn.flexible.BeamParameters.G",
-    "plant_exudyn.sensors.SensorModel.get_state", "plant_exudyn.sensors.SensorModel.set_state",
-    "cosim.connections.ConnectionTable.input_names", "cosim.connections.ConnectionTable.output_names",
-    "cosim.fmu_io.ControllerFMU.enter_initialization", "cosim.fmu_io.ControllerFMU.exit_initialization",
-    "cosim.fmu_io.ControllerFMU.size", "cosim.fmu_io.ControllerFMU.get_values",
-    "cosim.results.Channel.size", "cosim.results.Recorder.time",
-    "cosim.results.Result.ok", "cosim.results.Result.time", "cosim.results.Result.arrays",
-    "cosim.scenario.Scenario.t_end", "cosim.scenario.Scenario.macro_step", "cosim.scenario.Scenario.fmi_version",
-    })
-
-
-def _is_method(name: str, module: str) -> bool:
-    return name.count(".") > module.count(".") + 1
 
 
 @pytest.mark.parametrize("module,path", modules(), ids=[m for m, _ in modules()])
 def test_public_api_has_docstrings(module, path):
     missing = undocumented(path.read_text(), module)
-    top = [m for m in missing if not _is_method(m, module)]
-    new = [m for m in missing if _is_method(m, module) and m not in METHOD_GAPS]
-    assert not top, "public functions/classes without a docstring (numpydoc): " + ", ".join(top)
-    assert not new, "public methods without a docstring (numpydoc): " + ", ".join(new)
-
-
-def test_known_method_gaps_are_still_gaps():
-    """Keeps METHOD_GAPS honest: a documented method (or a moved module) must leave the list."""
-    missing = {m for mod, path in modules() for m in undocumented(path.read_text(), mod)}
-    stale = sorted(METHOD_GAPS - missing)
-    assert not stale, "document-gap entries no longer missing, delete them from METHOD_GAPS: " + ", ".join(stale)
+    assert not missing, "public functions, classes or methods without a docstring (numpydoc): " + ", ".join(missing)
 
 
 def test_the_check_can_fail():

@@ -8,7 +8,7 @@ import pytest
 
 from linear_toys import ToyController, ToyGraspPlant
 
-from cosim.protocols import CoSimFMU, Plant, SampledController
+from cosim.protocols import CoSimFMU, FaultPlant, LeanPlant, Plant, SampledController
 
 
 @pytest.fixture(scope="module")
@@ -24,6 +24,28 @@ def test_plants_satisfy_the_plant_protocol(moving_plant):
     assert isinstance(moving_plant, Plant)
     assert isinstance(ToyGraspPlant(), Plant)
     assert not isinstance(object(), Plant)
+
+
+def test_the_exudyn_plant_is_lean_and_injects_faults(moving_plant):
+    """The master takes the lean measurement path and accepts [[faults]] only for such plants."""
+    assert isinstance(moving_plant, LeanPlant) and isinstance(moving_plant, FaultPlant)
+    assert not isinstance(ToyGraspPlant(), LeanPlant)  # measured with measure() every step
+    assert not isinstance(ToyGraspPlant(), FaultPlant)
+
+
+def test_faults_need_a_fault_plant(tmp_path):
+    """A scenario with [[faults]] on a plant that cannot inject them is a scenario error, not silence."""
+    from cosim.master import CoSimulation
+    from cosim.scenario import ScenarioError, load_scenario
+
+    sc = load_scenario("object-push", {"simulation.t_end": 0.01,
+                                       "faults": [{"kind": "torque_saturation"}]})
+
+    def toy_factory(*args, **kwargs):
+        return ToyGraspPlant()
+
+    with pytest.raises(ScenarioError, match="FaultPlant"):
+        CoSimulation(sc, plant_factory=toy_factory).run()
 
 
 def test_fmu_wrappers_satisfy_their_protocols():
