@@ -92,6 +92,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not robots:
         print("error: no shipped robot URDF found in robot_model/robots/", file=sys.stderr)
         return 2
+    # every robot is read before anything is printed or built: a bad one is one error line
+    models = {}
+    for robot in robots:
+        try:
+            models[robot] = _model(robot, args)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     try:
         platforms, skipped = plan_platforms(args.platforms)
     except ValueError as exc:
@@ -108,12 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"note: {name} only in the FMI 3 FMUs (FMI 2.0 defines no binaries folder for it)",
                       file=sys.stderr)
     print(f"platforms: {', '.join(platforms)}", file=sys.stderr)
-    for robot in robots:
-        try:
-            model = _model(robot, args)
-        except ValueError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
+    for robot, model in models.items():
         for version in args.fmi:
             try:
                 # a name or path as given unless contact frames make a model of its own

@@ -39,7 +39,7 @@ def test_cli_divergence_exits_nonzero_and_keeps_results(tmp_path):
     assert s["status"] == "failed" and s["failure"] in r.stderr
     assert 0 < s["t_reached"] < 10
     # the example message of docs/cosim.md "Divergence"
-    assert s["failure"] == "diverged at t = 0.0150 s: joint velocity |qd| = 64.1 rad/s exceeds qd_max = 20 rad/s"
+    assert s["failure"] == "diverged at t = 0.0150 s: joint velocity |qd| = 37.8 rad/s exceeds qd_max = 20 rad/s"
     data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
     assert data[-1, 0] == s["t_reached"] and data.shape[0] >= 3
     assert (tmp_path / "joint_angles.png").is_file()

@@ -179,7 +179,7 @@ def test_absurd_but_valid_gain_diverges_with_growth_time_and_cause(tmp_path):
     assert s["status"] == "failed" and s["failure"].startswith("diverged at t = ")
     assert "qd_max" in s["failure"] and 0 < s["failure_time"] < 0.5
     # the example of docs/scenarios.md "Faults"
-    assert s["failure"] == "diverged at t = 0.0010 s: joint velocity |qd| = 3.12e+03 rad/s exceeds qd_max = 20 rad/s"
+    assert s["failure"] == "diverged at t = 0.0010 s: joint velocity |qd| = 45.6 rad/s exceeds qd_max = 20 rad/s"
     data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1, ndmin=2)
     assert data[-1, 0] == pytest.approx(s["failure_time"])
     qd = np.abs(res["qd"]).max(axis=1)

@@ -32,11 +32,15 @@ _W8 = (4.0 / 5.0, -1.0 / 5.0, 4.0 / 105.0, -1.0 / 280.0)
 
 def _operating_point(robot: str, version: int) -> Driver:
     """An initialized instance a few steps in, with a non-zero servo integral (kI > 0),
-    non-trivial references and inputs."""
+    non-trivial references and inputs.  No torque clipping (``tau_max = 0``): the default
+    limits (the URDF effort limits, 5 N m on the hand) clip these synthetic inputs, and a
+    clipped output is a kink of the sampled map, where no difference quotient is a derivative
+    (law.h "Directional derivatives")."""
     d = Driver(robot, version)
     nq, nx, npairs = d.size("q"), d.size("f"), d.size("f_int_ref")
     q0 = start_pose(robot, nq)
     d.enter_init()
+    d.set("tau_max", np.zeros(nq))
     d.set("q", q0)
     d.set("kI", 3.0)
     d.set("Kj", np.full(nq, 4.0))
