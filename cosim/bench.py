@@ -50,13 +50,20 @@ PUSH = "object-push"
 
 
 class _TimedPlant:
-    """A plant wrapper that times ``step`` + ``measure_control`` and records the applied torques."""
+    """A plant wrapper that times ``step`` + ``measure_control`` and records the applied torques.
+
+    Everything else is the wrapped plant's (``__getattr__``), so the wrapper satisfies the same
+    protocols (:class:`cosim.protocols.LeanPlant`) and the master takes the same lean path.
+    """
 
     def __init__(self, plant: Any, n: int) -> None:
         self.plant = plant
         self.taus = np.zeros((n, plant.nq))
         self.k = 0
         self.t_step = 0.0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.__dict__["plant"], name)
 
     @property
     def time(self) -> float:

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from cosim.bench import BENCH_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,3 +30,17 @@ def test_bench_quick_writes_every_key(tmp_path):
     assert set(b["sweep_runs_per_hour"]) == {"1", "2"} and all(v > 0 for v in b["sweep_runs_per_hour"].values())
     for k in BENCH_KEYS:
         assert k in r.stdout  # the printed table names every figure
+
+
+def test_the_timed_plant_takes_the_masters_lean_path():
+    """The bench's timing wrapper is a LeanPlant like the plant it wraps, so ``cosim_step_us``
+    measures the loop users run (not the full ``measure()`` of a plant without the lean path)."""
+    from cosim.bench import _TimedPlant
+    from cosim.protocols import FaultPlant, LeanPlant
+    from plant_exudyn import build_plant
+
+    p = build_plant("two_arm_humanoid", "two_hand")
+    tp = _TimedPlant(p, 4)
+    assert isinstance(p, LeanPlant) and isinstance(tp, LeanPlant) and isinstance(tp, FaultPlant)
+    tp.step(np.zeros(p.nq), 1e-4)
+    assert tp.k == 1 and tp.t_step > 0.0 and tp.time == p.time
