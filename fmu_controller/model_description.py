@@ -33,10 +33,11 @@ from robot_model.urdf import RobotModel, load_robot
 
 from .codegen import value_references
 from .sources import source_files
-from .variables import OUTPUT_DEPENDENCIES, VARIABLES, Var, resolve_shape, start_values
+from .variables import ENUMERATIONS, OUTPUT_DEPENDENCIES, VARIABLES, Var, resolve_shape, start_values
 
 __all__ = [
     "LOG_CATEGORIES",
+    "enumeration_type_name",
     "UNITS",
     "DEFAULT_STEP_SIZE",
     "DEFAULT_STOP_TIME",
@@ -140,6 +141,26 @@ def _array_description(var: Var, robot: RobotModel) -> str:
     return f"{var.description}; elements: {', '.join(labels)}"
 
 _FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+
+
+def enumeration_type_name(name: str) -> str:
+    """FMI 3 ``EnumerationType`` name of the named-value parameter ``name`` (``Mj_mode`` -> ``MjMode``).
+
+    The FMI 3 model description declares the parameters of
+    :data:`~fmu_controller.variables.ENUMERATIONS` as ``Enumeration`` variables of these
+    types (accessed with ``fmi3GetInt64`` / ``fmi3SetInt64``); FMI 2 keeps them ``Integer``
+    because libcosim 0.0.6 leaves FMI 2 enumeration variables out (``docs/cosim.md``).
+    """
+    return "".join(part[:1].upper() + part[1:] for part in name.split("_"))
+
+
+def _type_definitions(parent: ET.Element) -> None:
+    """FMI 3 ``TypeDefinitions``: one ``EnumerationType`` per entry of ``ENUMERATIONS``."""
+    td = ET.SubElement(parent, "TypeDefinitions")
+    for name, items in ENUMERATIONS.items():
+        et = ET.SubElement(td, "EnumerationType", name=enumeration_type_name(name))
+        for item, value in sorted(items.items(), key=lambda kv: kv[1]):
+            ET.SubElement(et, "Item", name=item, value=str(int(value)))
 
 
 def _robot(robot: RobotModel | str | Path) -> RobotModel:
@@ -330,6 +351,7 @@ def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
         "hasEventMode": "false",
     })
     _unit_definitions(root, 3)
+    _type_definitions(root)
     _log_categories(root)
     _default_experiment(root)
     mv = ET.SubElement(root, "ModelVariables")
@@ -342,14 +364,17 @@ def _fmi3_root(robot: RobotModel, token: str) -> ET.Element:
         attrs = _variable_attrs(var, var.name, vrs[var.name], _array_description(var, robot))
         if var.unit and var.type == "Real":
             attrs["unit"] = var.unit
-        if var.type != "Boolean":
+        enumeration = var.name in ENUMERATIONS
+        if enumeration:  # the items are the range: no min / max
+            attrs["declaredType"] = enumeration_type_name(var.name)
+        elif var.type != "Boolean":
             if var.min is not None:
                 attrs["min"] = _fmt(var, var.min)
             if var.max is not None:
                 attrs["max"] = _fmt(var, var.max)
         if var.causality != "output":
             attrs["start"] = " ".join(_fmt(var, s) for s in start_values(var, robot))
-        el = ET.SubElement(mv, _FMI3_TYPES[var.type], attrs)
+        el = ET.SubElement(mv, "Enumeration" if enumeration else _FMI3_TYPES[var.type], attrs)
         for d in resolve_shape(var, robot):
             ET.SubElement(el, "Dimension", start=str(d))
         if var.causality == "output":

@@ -187,6 +187,22 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueRef
                               nValues)));
 }
 
+/* Int64: the Enumeration variables (variables.ENUMERATIONS) and only those: the FMI 3.0
+ * standard accesses an Enumeration with fmi3GetInt64 / fmi3SetInt64. */
+fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        fmi3Int64 values[], size_t nValues) {
+    BEGIN_ANY();
+    return st3(fmu_result(inst, __func__, fmu_get_values(inst, "fmi3GetInt64", VRS(valueReferences), nValueReferences, VT_INTEGER, FMU_BUF_INT64, values,
+                              nValues)));
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
+                        const fmi3Int64 values[], size_t nValues) {
+    BEGIN_ANY();
+    return st3(fmu_result(inst, __func__, fmu_set_values(inst, "fmi3SetInt64", VRS(valueReferences), nValueReferences, VT_INTEGER, FMU_BUF_INT64, values,
+                              nValues)));
+}
+
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
                           fmi3Boolean values[], size_t nValues) {
     BEGIN_ANY();
@@ -242,7 +258,6 @@ NO_VARS_GET(fmi3GetUInt8, fmi3UInt8)
 NO_VARS_GET(fmi3GetInt16, fmi3Int16)
 NO_VARS_GET(fmi3GetUInt16, fmi3UInt16)
 NO_VARS_GET(fmi3GetUInt32, fmi3UInt32)
-NO_VARS_GET(fmi3GetInt64, fmi3Int64)
 NO_VARS_GET(fmi3GetUInt64, fmi3UInt64)
 NO_VARS_GET(fmi3GetString, fmi3String)
 NO_VARS_SET(fmi3SetFloat32, fmi3Float32)
@@ -251,7 +266,6 @@ NO_VARS_SET(fmi3SetUInt8, fmi3UInt8)
 NO_VARS_SET(fmi3SetInt16, fmi3Int16)
 NO_VARS_SET(fmi3SetUInt16, fmi3UInt16)
 NO_VARS_SET(fmi3SetUInt32, fmi3UInt32)
-NO_VARS_SET(fmi3SetInt64, fmi3Int64)
 NO_VARS_SET(fmi3SetUInt64, fmi3UInt64)
 NO_VARS_SET(fmi3SetString, fmi3String)
 

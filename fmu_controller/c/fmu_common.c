@@ -279,12 +279,23 @@ static void range_name(const VarInfo *e, unsigned int first, unsigned int count,
     else elem_name(e, first, buf, n);
 }
 
+/* 1 if e is accessed as an FMI 3 Enumeration (fmi3Get/SetInt64). */
+static int is_enumeration(const FmuInstance *inst, const VarInfo *e) {
+    return inst->ver->array_vrs && e->items != NULL;
+}
+
+/* The FMI type of e in this FMI version's words. */
+static const char *var_type_name(const FmuInstance *inst, const VarInfo *e) {
+    return is_enumeration(inst, e) ? "Enumeration (use fmi3GetInt64 / fmi3SetInt64)" : type_name(inst, e->type);
+}
+
 /* The elements [*first, *first + *count) of the table entry that value reference vr
  * addresses: one element in FMI 2, the whole variable in FMI 3 (where only the first
  * element's value reference is one).  Logs and returns NULL for an unknown value
- * reference or the wrong type (set_form: FMI 2 set's wording, naming the element). */
-static const VarInfo *resolve(FmuInstance *inst, const char *fn, FmuValueReference vr, VarType type, int set_form,
-                              unsigned int *first, unsigned int *count) {
+ * reference or the wrong type (set_form: FMI 2 set's wording, naming the element);
+ * buf FMU_BUF_INT64 asks for an Enumeration, any other buf for a variable that is not. */
+static const VarInfo *resolve(FmuInstance *inst, const char *fn, FmuValueReference vr, VarType type, FmuBuffer buf,
+                              int set_form, unsigned int *first, unsigned int *count) {
     unsigned int idx;
     const VarInfo *e = model_var_lookup(vr, &idx);
     int arrays = inst->ver->array_vrs;
@@ -292,13 +303,13 @@ static const VarInfo *resolve(FmuInstance *inst, const char *fn, FmuValueReferen
         FMU_LOG_ERROR(inst, "%s: unknown value reference %u", fn, vr);
         return NULL;
     }
-    if (e->type != type) {
+    if (e->type != type || is_enumeration(inst, e) != (buf == FMU_BUF_INT64)) {
         if (set_form) {
             char nm[64];
             elem_name(e, idx, nm, sizeof nm);
-            FMU_LOG_ERROR(inst, "%s: %s (value reference %u) is of type %s", fn, nm, vr, type_name(inst, e->type));
+            FMU_LOG_ERROR(inst, "%s: %s (value reference %u) is of type %s", fn, nm, vr, var_type_name(inst, e));
         } else {
-            FMU_LOG_ERROR(inst, "%s: value reference %u (%s) is of type %s", fn, vr, e->name, type_name(inst, e->type));
+            FMU_LOG_ERROR(inst, "%s: value reference %u (%s) is of type %s", fn, vr, e->name, var_type_name(inst, e));
         }
         return NULL;
     }
@@ -307,9 +318,17 @@ static const VarInfo *resolve(FmuInstance *inst, const char *fn, FmuValueReferen
     return e;
 }
 
+/* 1 if value is one of the items of enumeration e. */
+static int is_item(const VarInfo *e, int64_t value) {
+    unsigned int i;
+    for (i = 0; i < e->n_items; i++)
+        if (e->items[i] == value) return 1;
+    return 0;
+}
+
 /* FMI 3: validate value references and check nValues against their element count. */
 static int count_values(FmuInstance *inst, const char *fn, const FmuValueReference vr[], size_t nvr, VarType type,
-                        size_t nValues, int allow_time) {
+                        FmuBuffer buf, size_t nValues, int allow_time) {
     size_t i, total = 0;
     unsigned int first, count;
     for (i = 0; i < nvr; i++) {
@@ -317,7 +336,7 @@ static int count_values(FmuInstance *inst, const char *fn, const FmuValueReferen
             total += 1;
             continue;
         }
-        if (!resolve(inst, fn, vr[i], type, 0, &first, &count)) return 0;
+        if (!resolve(inst, fn, vr[i], type, buf, 0, &first, &count)) return 0;
         total += count;
     }
     if (total != nValues) {
@@ -339,14 +358,14 @@ FmuStatus fmu_get_values(FmuInstance *inst, const char *fn, const FmuValueRefere
         FMU_LOG_ERROR(inst, "%s: NULL array argument", fn);
         return FMU_ERROR;
     }
-    if (arrays && !count_values(inst, fn, vr, nvr, type, nValues, 1)) return FMU_ERROR;
+    if (arrays && !count_values(inst, fn, vr, nvr, type, buf, nValues, 1)) return FMU_ERROR;
     for (i = 0; i < nvr; i++) {
         const char *base;
         if (arrays && vr[i] == 0 && type == VT_REAL) {
             ((double *)out)[k++] = inst->time;
             continue;
         }
-        e = resolve(inst, fn, vr[i], type, 0, &first, &count);
+        e = resolve(inst, fn, vr[i], type, buf, 0, &first, &count);
         if (!e) return FMU_ERROR;
         base = (const char *)&inst->m.v + e->offset;
         for (j = first; j < first + count; j++, k++) {
@@ -355,6 +374,7 @@ FmuStatus fmu_get_values(FmuInstance *inst, const char *fn, const FmuValueRefere
             case FMU_BUF_INT: ((int *)out)[k] = ((const int *)base)[j]; break;
             case FMU_BUF_INT32: ((int32_t *)out)[k] = (int32_t)((const int *)base)[j]; break;
             case FMU_BUF_BOOL: ((bool *)out)[k] = ((const int *)base)[j] != 0; break;
+            case FMU_BUF_INT64: ((int64_t *)out)[k] = (int64_t)((const int *)base)[j]; break;
             }
         }
     }
@@ -380,11 +400,11 @@ FmuStatus fmu_set_values(FmuInstance *inst, const char *fn, const FmuValueRefere
                 FMU_LOG_ERROR(inst, "%s: time (value reference 0) is the independent variable and cannot be set", fn);
                 return FMU_ERROR;
             }
-        if (!count_values(inst, fn, vr, nvr, type, nValues, 0)) return FMU_ERROR;
+        if (!count_values(inst, fn, vr, nvr, type, buf, nValues, 0)) return FMU_ERROR;
     }
     /* validate everything first: a rejected call changes nothing */
     for (i = 0; i < nvr; i++) {
-        e = resolve(inst, fn, vr[i], type, 1, &first, &count);
+        e = resolve(inst, fn, vr[i], type, buf, 1, &first, &count);
         if (!e) return FMU_ERROR;
         if (e->causality == CAUS_OUTPUT || e->causality == CAUS_LOCAL) {
             range_name(e, first, count, nm, sizeof nm);
@@ -405,6 +425,23 @@ FmuStatus fmu_set_values(FmuInstance *inst, const char *fn, const FmuValueRefere
                     return FMU_ERROR;
                 }
         }
+        if (buf == FMU_BUF_INT64) {
+            for (j = first; j < first + count; j++, k++)
+                if (!is_item(e, ((const int64_t *)in)[k])) {
+                    char items[96];
+                    size_t used = 0;
+                    unsigned int it;
+                    items[0] = '\0';
+                    for (it = 0; it < e->n_items && used < sizeof items; it++)
+                        used += (size_t)snprintf(items + used, sizeof items - used, "%s%d", it ? ", " : "", e->items[it]);
+                    elem_name(e, j, nm, sizeof nm);
+                    FMU_LOG_ERROR(inst, "%s: %s = %lld is not a value of its enumeration (items %s); nothing set", fn, nm,
+                                  (long long)((const int64_t *)in)[k], items);
+                    return FMU_ERROR;
+                }
+        } else if (type != VT_REAL) {
+            k += count;
+        }
         if (e->causality == CAUS_PARAMETER && inst->state == ST_STEP) tunable_changed = 1;
     }
     {
@@ -413,7 +450,7 @@ FmuStatus fmu_set_values(FmuInstance *inst, const char *fn, const FmuValueRefere
         k = 0;
         for (i = 0; i < nvr; i++) {
             char *base;
-            e = resolve(inst, fn, vr[i], type, 1, &first, &count); /* validated above: cannot fail */
+            e = resolve(inst, fn, vr[i], type, buf, 1, &first, &count); /* validated above: cannot fail */
             if (!e) return FMU_ERROR;
             base = (char *)&inst->m.v + e->offset;
             for (j = first; j < first + count; j++, k++) {
@@ -424,6 +461,7 @@ FmuStatus fmu_set_values(FmuInstance *inst, const char *fn, const FmuValueRefere
                     break;
                 case FMU_BUF_INT32: ((int *)base)[j] = (int)((const int32_t *)in)[k]; break;
                 case FMU_BUF_BOOL: ((int *)base)[j] = ((const bool *)in)[k] ? 1 : 0; break;
+                case FMU_BUF_INT64: ((int *)base)[j] = (int)((const int64_t *)in)[k]; break; /* an item: fits */
                 }
             }
         }

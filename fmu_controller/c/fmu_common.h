@@ -47,7 +47,8 @@ typedef enum {
     FMU_BUF_F64,   /* double (fmi2Real, fmi3Float64)          */
     FMU_BUF_INT,   /* int (fmi2Integer, fmi2Boolean)          */
     FMU_BUF_INT32, /* int32_t (fmi3Int32)                     */
-    FMU_BUF_BOOL   /* bool (fmi3Boolean)                      */
+    FMU_BUF_BOOL,  /* bool (fmi3Boolean)                      */
+    FMU_BUF_INT64  /* int64_t (fmi3Int64): FMI 3 Enumerations  */
 } FmuBuffer;
 
 typedef unsigned int FmuValueReference;
@@ -124,7 +125,12 @@ FMU_INTERNAL FmuStatus fmu_reset(FmuInstance *inst);
 FMU_INTERNAL FmuStatus fmu_do_step(FmuInstance *inst, const char *fn, double t, double h);
 
 /* ---- variables ----------------------------------------------------------------------- */
-/* nValues is checked only for FMI 3 (ver->array_vrs). A rejected set changes nothing. */
+/* nValues is checked only for FMI 3 (ver->array_vrs). A rejected set changes nothing.
+ * Enumerations: in FMI 3 (ver->array_vrs) the Integer variables with named values
+ * (VarInfo.items, from variables.ENUMERATIONS) are declared Enumeration and are accessed
+ * with buf = FMU_BUF_INT64 (fmi3Get/SetInt64) and type VT_INTEGER only; fmi3Get/SetInt32
+ * refuse them, fmi3Get/SetInt64 refuse every other variable.  A set of a value that is
+ * not one of the items is an error (nothing changed).  In FMI 2 they are plain Integers. */
 FMU_INTERNAL FmuStatus fmu_get_values(FmuInstance *inst, const char *fn, const FmuValueReference vr[], size_t nvr,
                                       VarType type, FmuBuffer buf, void *out, size_t nValues);
 FMU_INTERNAL FmuStatus fmu_set_values(FmuInstance *inst, const char *fn, const FmuValueReference vr[], size_t nvr,
