@@ -151,6 +151,8 @@ class ControllerFMU:
                 (f.setReal if self.fmi_version == 2 else f.setFloat64)(e["vrs"], [float(x) for x in vals])
             elif t in ("Integer", "Int32"):
                 (f.setInteger if self.fmi_version == 2 else f.setInt32)(e["vrs"], [int(x) for x in vals])
+            elif t == "Enumeration":  # FMI 3 only (FMI 2 declares them Integer): Int64 API
+                f.setInt64(e["vrs"], [int(x) for x in vals])
             elif t == "Boolean":
                 f.setBoolean(e["vrs"], [bool(x) for x in vals])
             else:
@@ -171,7 +173,7 @@ class ControllerFMU:
         if self.fmi_version == 2:
             g = {"Real": f.getReal, "Integer": f.getInteger, "Boolean": f.getBoolean}[t]
             return g(e["vrs"])
-        g = {"Float64": f.getFloat64, "Int32": f.getInt32, "Boolean": f.getBoolean}[t]
+        g = {"Float64": f.getFloat64, "Int32": f.getInt32, "Enumeration": f.getInt64, "Boolean": f.getBoolean}[t]
         return g(e["vrs"], e["n"])
 
     # ----------------------------------------------------------------- fast exchange

@@ -19,6 +19,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from robot_model.urdf import load_robot
+from fmu_controller.variables import ENUMERATIONS
 from fmu_helpers import ROBOTS, Driver, inputs_at, start_pose, unzipped
 
 ROBOT = ROBOTS[0]
@@ -162,6 +163,11 @@ def test_invalid_parameter_fails_exit_initialization_with_message(version, setti
         d.set("lenient_errors", True)
         d.enter_init()
         d.set("q", Q0)
+        if version == 3 and "task" in setting:
+            # an FMI 3 Enumeration refuses a value that is not an item at the set already
+            # (test_fmi3_enumeration_rejects_a_value_that_is_no_item); Mo stays a check at exit
+            setting = {"Mo": np.diag([1.0, 1.0, -1.0, 1.0, 1.0, 1.0])}
+            word = "Mo"
         for k, v in setting.items():
             d.set(k, v)
         with pytest.raises(FMICallException):
@@ -324,10 +330,13 @@ def test_failed_exit_initialization_enters_error_state_by_default(version):
     try:
         d.enter_init()
         d.set("q", Q0)
-        d.set("task", 7)
+        # FMI 2: an unknown task is refused at exit; FMI 3 refuses it at the set, so a
+        # non-definite Mo makes the failing exit there
+        word, value = ("task", 7) if version == 2 else ("Mo", np.diag([1.0, 1.0, -1.0, 1.0, 1.0, 1.0]))
+        d.set(word, value)
         with pytest.raises(FMICallException):
             d.exit_init()
-        assert any("task" in m for _, _, m in d.messages)
+        assert any(word in m for _, _, m in d.messages)
         _error_state_probe(d, version)
         d.fmu.reset()
         d.init({"q": Q0})
@@ -642,3 +651,87 @@ def test_only_fmi_functions_are_exported(version):
     syms = [line.split()[-1] for line in out.splitlines() if line.strip()]
     assert syms and all(s.startswith(f"fmi{version}") for s in syms), [s for s in syms if not s.startswith("fmi")]
     assert {f"fmi{version}DoStep", f"fmi{version}FreeInstance"} <= set(syms)
+
+
+# ---- enumerations (FMI 3: Enumeration via Int64; FMI 2: Integer) ------------------------
+
+def _enum_run(version: int, name: str, value: int) -> np.ndarray:
+    """Outputs of 6 steps with parameter ``name`` = ``value`` set through the version's API."""
+    d = _started(version, **{name: value})
+    try:
+        assert d.vars[name][0] == ("Integer" if version == 2 else "Enumeration")
+        assert int(d.get(name)[0]) == value  # read back: fmi2GetInteger / fmi3GetInt64
+        return np.array(_run(d, 0, 6))
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("name", sorted(ENUMERATIONS))
+def test_fmi3_enumeration_items_behave_like_the_fmi2_integers(name):
+    """Every named value, set with fmi3SetInt64 on the FMI 3 FMU, gives the trajectory the
+    same value gives through fmi2SetInteger on the FMI 2 FMU (an independent wrapper)."""
+    runs = {}
+    for item, value in ENUMERATIONS[name].items():
+        r2, r3 = _enum_run(2, name, value), _enum_run(3, name, value)
+        np.testing.assert_allclose(r3, r2, rtol=0, atol=1e-12, err_msg=f"{name} = {item}")
+        runs[item] = r3
+    # the items select different laws, except: custom with the default task_mask (all six
+    # DOF) is the full pose, and the explicit and numeric annihilators E agree
+    same = {("full_pose", "custom"), ("explicit", "numeric")}
+    items = list(runs)
+    for i, a in enumerate(items):
+        for b in items[i + 1:]:
+            diff = np.max(np.abs(runs[a] - runs[b]))
+            if (a, b) in same:
+                assert diff < 1e-9, f"{name}: {a} and {b} differ by {diff}"
+            else:
+                assert diff > 1e-9, f"{name}: {a} and {b} give the same outputs"
+
+
+def test_fmi3_enumeration_takes_int64_only():
+    d = Driver(ROBOT, 3, logging_on=True)
+    try:
+        d.set("lenient_errors", True)
+        d.enter_init()
+        vr = d.vr("task")
+        for call in (lambda: d.fmu.setInt32(vr, [1]), lambda: d.fmu.getInt32(vr, 1)):
+            with pytest.raises(FMICallException):
+                call()
+            assert "Enumeration" in d.messages[-1][2] and "fmi3SetInt64" in d.messages[-1][2], d.messages[-1]
+        with pytest.raises(FMICallException):
+            d.fmu.getInt64(d.vr("jhat_rank"), 1)  # an Int32, not an Enumeration
+        assert "Int32" in d.messages[-1][2]
+        with pytest.raises(FMICallException):
+            d.fmu.setInt64(d.vr("q")[:1], [1])
+        assert "Float64" in d.messages[-1][2]
+        assert d.fmu.getInt64(vr, 1) == [2]  # the declared start, unchanged
+    finally:
+        d.free()
+
+
+@pytest.mark.parametrize("lenient", [False, True])
+@pytest.mark.parametrize("name,value", [("task", 7), ("task", 0), ("task", 2 ** 32 + 2), ("Mj_mode", 2),
+                                        ("E_method", -1)])
+def test_fmi3_enumeration_rejects_a_value_that_is_no_item(name, value, lenient):
+    """Error status and a message naming the variable and its items; nothing set (2**32 + 2
+    would truncate to the item 2 in an int)."""
+    d = Driver(ROBOT, 3)
+    try:
+        d.set("lenient_errors", lenient)
+        d.enter_init()
+        before = d.fmu.getInt64(d.vr(name), 1)
+        with pytest.raises(FMICallException):
+            d.fmu.setInt64(d.vr(name), [value])
+        errors = [m for s, c, m in d.messages if s == ERROR]
+        assert any(f"{name} = {value} is not a value of its enumeration" in m for m in errors), d.log_text()
+        items = ", ".join(str(v) for v in sorted(ENUMERATIONS[name].values()))
+        assert any(f"items {items}" in m for m in errors), d.log_text()
+        assert d.fmu.getInt64(d.vr(name), 1) == before
+        if lenient:
+            d.set("q", Q0)
+            d.exit_init()
+            _run(d, 0, 2)
+        else:
+            _error_state_probe(d, 3)
+    finally:
+        d.free()

@@ -41,6 +41,7 @@ from hypothesis.stateful import Bundle, RuleBasedStateMachine, consumes, initial
 
 import fmu_helpers
 from fmu_controller.package import build_fmu
+from fmu_controller.variables import ENUMERATIONS
 from fmu_helpers import ROBOTS, Driver, unzipped
 from urdf_gen import FUZZ_SPECS, write_urdf
 
@@ -143,6 +144,9 @@ class FmuMachine(RuleBasedStateMachine):
         elif t in ("Integer", "Int32"):
             buf = (ctypes.c_int * n)(*[int(x) for x in vals])
             f = "SetInteger" if self.version == 2 else "SetInt32"
+        elif t == "Enumeration":  # FMI 3 only: the Int64 API
+            buf = (ctypes.c_int64 * n)(*[int(x) for x in vals])
+            f = "SetInt64"
         else:
             buf = ((ctypes.c_int if self.version == 2 else ctypes.c_bool) * n)(*[int(bool(x)) for x in vals])
             f = "SetBoolean"
@@ -157,6 +161,9 @@ class FmuMachine(RuleBasedStateMachine):
         elif t in ("Integer", "Int32"):
             buf = (ctypes.c_int * n)()
             f = "GetInteger" if self.version == 2 else "GetInt32"
+        elif t == "Enumeration":  # FMI 3 only: the Int64 API
+            buf = (ctypes.c_int64 * n)()
+            f = "GetInt64"
         else:
             buf = ((ctypes.c_int if self.version == 2 else ctypes.c_bool) * n)()
             f = "GetBoolean"
@@ -278,6 +285,8 @@ class FmuMachine(RuleBasedStateMachine):
             vals = (a @ a.T + np.eye(6) * data.draw(st.floats(-1, 3))).ravel()  # sometimes not definite
             if data.draw(st.booleans()):
                 vals = a.ravel()  # not even symmetric
+        elif kind == "int" and t == "Enumeration":  # FMI 3 Int64: also a value that truncates to an item
+            vals = [data.draw(st.one_of(st.integers(-1, 5), st.just(2 ** 32 + 2)))] * n
         elif kind == "int":
             vals = [data.draw(st.integers(-1, 5))] * n
         elif kind == "bool":
@@ -288,7 +297,9 @@ class FmuMachine(RuleBasedStateMachine):
         s = self.raw_set(name, vals)
         finite = all(math.isfinite(float(v)) for v in np.ravel(vals))
         fixed = name in ("task", "Mj_mode", "E_method", "use_object_weight")
-        legal = self.can_set() and finite and not (fixed and self.mode == STEP)
+        # an FMI 3 Enumeration refuses a value that is not one of its items at once
+        item = t != "Enumeration" or all(int(v) in ENUMERATIONS[name].values() for v in vals)
+        legal = self.can_set() and finite and item and not (fixed and self.mode == STEP)
         # tunable in Step Mode: checked at once (may be refused); before: checked at exit
         self.must(legal, s, f"set parameter {name}", maybe_error=self.mode == STEP)
 

@@ -133,7 +133,8 @@ class Driver:
         if self.version == 2:
             {"Real": f.setReal, "Integer": f.setInteger, "Boolean": f.setBoolean}[t](self.vr(name), vals)
         else:
-            {"Float64": f.setFloat64, "Int32": f.setInt32, "Boolean": f.setBoolean}[t](self.vr(name), vals)
+            {"Float64": f.setFloat64, "Int32": f.setInt32, "Enumeration": f.setInt64,
+             "Boolean": f.setBoolean}[t](self.vr(name), vals)
 
     def get(self, name: str) -> np.ndarray:
         t = self.vars[name][0]
@@ -141,7 +142,8 @@ class Driver:
         if self.version == 2:
             vals = {"Real": f.getReal, "Integer": f.getInteger, "Boolean": f.getBoolean}[t](self.vr(name))
         else:
-            vals = {"Float64": f.getFloat64, "Int32": f.getInt32, "Boolean": f.getBoolean}[t](self.vr(name), self.size(name))
+            vals = {"Float64": f.getFloat64, "Int32": f.getInt32, "Enumeration": f.getInt64,
+                    "Boolean": f.getBoolean}[t](self.vr(name), self.size(name))
         return np.array(vals)
 
     def outputs(self) -> dict[str, np.ndarray]:

@@ -95,7 +95,7 @@ def _fmpy_fmi3_loop(d: Path, model: str, cols: list[str]) -> dict[str, np.ndarra
     unzip = extract(fmu)
     s = FMU3Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
                   instanceName="replay")
-    setter = {"Float64": s.setFloat64, "Int32": s.setInt32, "Boolean": s.setBoolean}
+    setter = {"Float64": s.setFloat64, "Int32": s.setInt32, "Enumeration": s.setInt64, "Boolean": s.setBoolean}
 
     def put(name, value):
         vals = list(np.atleast_1d(value))
