@@ -19,7 +19,7 @@ from pathlib import Path
 from robot_model.urdf import RobotModel, load_robot
 
 from .model_description import (AUTHOR, COPYRIGHT, DEFAULT_STEP_SIZE, DEFAULT_STOP_TIME, LICENSE, LOG_CATEGORIES,
-                                element_labels, fmu_version, model_identifier, scalar_names)
+                                element_labels, enumeration_type_name, fmu_version, model_identifier, scalar_names)
 from .variables import ENUMERATIONS, VARIABLES, Var, resolve_shape, start_values
 
 __all__ = ["LICENSE_TEXT", "CONVENTIONS", "documentation_files", "index_html"]
@@ -190,7 +190,12 @@ def index_html(robot: RobotModel | str | Path, fmi_version: int) -> str:
                           [names_hdr, "type", "unit", "description", "elements"]))
     out.append("<h2>Parameters</h2>\n<p>Defaults are the FMU's start values. Matrices are row-major "
                "(FMI 2: <code>Mo[i,j]</code>).</p>\n")
-    out.append(_table([[_names(v, model, fmi_version), types[v.type], _e(v.variability), _default(v, model), _range(v),
+    def ptype(v: Var) -> str:  # FMI 3: the named-value parameters are Enumerations (Int64 API)
+        if fmi_version == 3 and v.name in ENUMERATIONS:
+            return f"Enumeration <code>{_e(enumeration_type_name(v.name))}</code> (fmi3Get/SetInt64)"
+        return types[v.type]
+
+    out.append(_table([[_names(v, model, fmi_version), ptype(v), _e(v.variability), _default(v, model), _range(v),
                         _e(v.unit), _e(v.description), _elements(v, model)]
                        for v in VARIABLES if v.causality == "parameter"],
                       [names_hdr, "type", "variability", "default", "range", "unit", "description", "elements / values"]))

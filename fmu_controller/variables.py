@@ -31,8 +31,8 @@ TASKS = {"full_pose": 1, "position_only": 2, "orientation_only": 3, "custom": 4}
 MJ_MODES = {"robot_M": 0, "diagonal": 1}
 #: ``E_method`` parameter values.
 E_METHODS = {"explicit": 0, "numeric": 1}
-#: Integer parameters whose values are named (scenario files accept the names).  They are
-#: FMI ``Integer`` / ``Int32`` variables, not enumerations: libcosim 0.0.6 leaves
+#: Integer parameters whose values are named (scenario files accept the names).  FMI 3 declares
+#: them Enumerations (``fmi3Get/SetInt64``); FMI 2 keeps them ``Integer``: libcosim 0.0.6 leaves
 #: enumeration-typed FMI 2 variables out of a slave's variables, so it could not set them
 #: (``docs/cosim.md``, "The FMU in other masters").
 ENUMERATIONS = {"task": TASKS, "Mj_mode": MJ_MODES, "E_method": E_METHODS}

@@ -3,7 +3,8 @@ in the variable descriptions, the header attributes and the default experiment.
 
 Oracles: the URDF read here with ElementTree (not the project's loader), fmpy's parse of the
 FMU's own modelDescription.xml, ``pyproject.toml``, the repository's ``LICENSE`` file, fmpy's
-validator, and libcosim (for the decision to keep ``task``/``Mj_mode``/``E_method`` Integer).
+validator, and libcosim (for the decision to keep ``task``/``Mj_mode``/``E_method`` Integer in
+FMI 2; FMI 3 declares them Enumerations).
 """
 from __future__ import annotations
 
@@ -16,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import read_model_description
+from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
 from fmu_controller.documentation import LICENSE_TEXT, documentation_files
-from robot_model.urdf import robot_urdf_path
+from robot_model.urdf import load_robot, robot_urdf_path
 from fmu_controller.variables import ENUMERATIONS, VARIABLES
-from fmu_helpers import ROBOTS, built_fmu
+from fmu_helpers import ROBOTS, built_fmu, start_pose
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = [(r, v) for r in ROBOTS for v in (2, 3)]
@@ -122,6 +123,7 @@ def test_fmu_validates_and_carries_documentation(robot, v):
             else:
                 np.testing.assert_allclose(nums, vals, rtol=1e-6, err_msg=var.name)
         if var.name in ENUMERATIONS:
+            assert row[1].startswith("Enumeration" if v == 3 else "Integer"), (var.name, row[1])
             for name, value in ENUMERATIONS[var.name].items():
                 assert f"{value} = {name}" in row[-1]
     assert "Version " + _pyproject_version() in text
@@ -170,7 +172,7 @@ def test_libcosim_hides_enumeration_variables_so_they_stay_integer(tmp_path):
     ``task`` as an Enumeration (declared type with the TASKS items) is valid for fmpy, but
     libcosim 0.0.6 leaves the variable out of the slave's variables, so neither an SSP
     parameter set nor an initial value could reach it.  If this test fails, libcosim now
-    lists enumerations: switch the three parameters to enumerations."""
+    lists enumerations: switch the three FMI 2 parameters to enumerations too (FMI 3 has them)."""
     from second_master_test import CosimExecution, CosimLocalSlave
 
     fmu = built_fmu("two_arm_humanoid", 2)
@@ -197,5 +199,58 @@ def test_libcosim_hides_enumeration_variables_so_they_stay_integer(tmp_path):
     index = execution.add_local_slave(slave)
     names = {x.name.decode() for x in execution.slave_variables(index)}
     assert "task_mask[1]" in names and "Mj_mode" in names  # the others are there
-    assert "task" not in names, "libcosim now lists enumeration variables: make task/Mj_mode/E_method enumerations"
+    assert "task" not in names, "libcosim now lists enumeration variables: make task/Mj_mode/E_method FMI 2 enumerations"
     del execution, slave
+
+
+def _model_description_xml(fmu: Path) -> ET.Element:
+    with zipfile.ZipFile(fmu) as zf:
+        return ET.fromstring(zf.read("modelDescription.xml"))
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_fmi3_declares_task_mj_mode_e_method_as_enumerations(robot):
+    """FMI 3: an EnumerationType per parameter with the ENUMERATIONS items, the variables
+    Enumerations of those types (read with ElementTree and with fmpy); FMI 2: Integer."""
+    root = _model_description_xml(built_fmu(robot, 3))
+    types = {t.get("name"): {i.get("name"): int(i.get("value")) for i in t.findall("Item")}
+             for t in root.findall("TypeDefinitions/EnumerationType")}
+    var = {el.get("name"): el for el in root.find("ModelVariables")}
+    assert len(types) == len(ENUMERATIONS)
+    md = {mv.name: mv for mv in read_model_description(str(built_fmu(robot, 3))).modelVariables}
+    for name, items in ENUMERATIONS.items():
+        el = var[name]
+        assert el.tag == "Enumeration", (name, el.tag)
+        assert types[el.get("declaredType")] == items, name
+        assert int(el.get("start")) in items.values()
+        assert md[name].type == "Enumeration"
+        assert {i.name: int(i.value) for i in md[name].declaredType.items} == items
+    assert [el.tag for el in var.values()].count("Enumeration") == len(ENUMERATIONS)
+    root2 = _model_description_xml(built_fmu(robot, 2))
+    assert root2.find("TypeDefinitions") is None
+    for sv in root2.find("ModelVariables"):
+        if sv.get("name") in ENUMERATIONS:
+            assert sv.find("Integer") is not None, sv.get("name")
+
+
+def test_fmpy_simulate_fmu_sets_the_fmi3_enumeration():
+    """fmpy.simulate_fmu with start_values={"task": ...} on the FMI 3 FMU (fmpy sets an
+    Enumeration with fmi3SetInt64) gives the FMI 2 FMU's torques with the same Integer task,
+    and the tasks differ from each other."""
+    robot = ROBOTS[0]
+    nq = load_robot(robot).nq
+    q0 = [float(x) for x in start_pose(robot, nq)]
+    taus = {}
+    for task in ENUMERATIONS["task"].values():
+        r3 = simulate_fmu(str(built_fmu(robot, 3)), start_values={"task": task, "q": q0}, stop_time=0.01,
+                          output_interval=0.0005, output=["tau"])
+        r2 = simulate_fmu(str(built_fmu(robot, 2)), start_values={"task": task, **{f"q[{i + 1}]": x for i, x in
+                                                                                     enumerate(q0)}},
+                          stop_time=0.01, output_interval=0.0005, output=[f"tau[{i + 1}]" for i in range(nq)])
+        tau2 = np.column_stack([r2[f"tau[{i + 1}]"] for i in range(nq)])
+        np.testing.assert_allclose(np.array(r3["tau"]), tau2, rtol=0, atol=1e-12, err_msg=f"task = {task}")
+        taus[task] = tau2
+    t = ENUMERATIONS["task"]
+    for a, b in ((t["full_pose"], t["position_only"]), (t["position_only"], t["orientation_only"]),
+                 (t["full_pose"], t["orientation_only"])):
+        assert np.max(np.abs(taus[a] - taus[b])) > 1e-6, (a, b)
