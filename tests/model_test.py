@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 from clib import core_library
 from robot_model.so3 import skew
 from robot_model.urdf import documented_q0, load_robot
-from fmu_controller.variables import VARIABLES
+from fmu_controller.variables import ENUMERATIONS, VARIABLES
 
 MODEL_OK, MODEL_ERROR = 0, 3
 DEG = np.pi / 180
@@ -26,7 +26,8 @@ class VarInfo(ctypes.Structure):
     """Mirror of ``VarInfo`` in the generated ``model_vars.h``."""
 
     _fields_ = [("name", ctypes.c_char_p), ("vr", ctypes.c_uint), ("size", ctypes.c_uint), ("type", ctypes.c_int),
-                ("causality", ctypes.c_int), ("variability", ctypes.c_int), ("offset", ctypes.c_size_t)]
+                ("causality", ctypes.c_int), ("variability", ctypes.c_int), ("offset", ctypes.c_size_t),
+                ("items", ctypes.POINTER(ctypes.c_int)), ("n_items", ctypes.c_uint)]
 
 
 LOGGER = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
@@ -466,3 +467,16 @@ def test_warm_started_trajectory_matches_reference(sigma_min):
         np.testing.assert_allclose(inst["qdd_cmd"], ref, rtol=1e-8, atol=1e-8 * np.abs(ref).max())
         assert inst["jhat_sigma_min"][0] == pytest.approx(s.min(), rel=1e-7)
         assert inst["jhat_cond"][0] == pytest.approx(s.max() / s.min(), rel=1e-7)
+
+
+def test_var_table_lists_the_enumeration_items():
+    """The generated table carries the named values of ENUMERATIONS (the FMI 3 wrapper checks
+    fmi3SetInt64 against them) and no items for any other variable."""
+    lib = core_library(ROBOTS[0])
+    table = (VarInfo * len(VARIABLES)).in_dll(lib, "model_var_table")
+    for t in table:
+        name = t.name.decode()
+        if name in ENUMERATIONS:
+            assert [t.items[i] for i in range(t.n_items)] == sorted(ENUMERATIONS[name].values()), name
+        else:
+            assert not t.items and t.n_items == 0, name
