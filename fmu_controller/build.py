@@ -11,8 +11,13 @@ cross-compiled with the CMake build (``c/CMakeLists.txt``) and a toolchain file 
 ``c/cmake/`` (:func:`cross_compile`); :func:`platform_unavailable` says why one cannot be
 built here (missing cross compiler or cmake).
 
-The hand-written sources come from ``c/`` unless a function is given another directory
-(``c_dir``), e.g. the tests build every FMU of a session from one snapshot of ``c/``.
+The hand-written sources are the controller's own in ``c/`` (:data:`C_DIR`) and the robot's
+C rigid-body model in ``robot_model/c`` (:data:`ROBOT_C_DIR`: ``mat3.[ch]``, ``rbd.[ch]``);
+:func:`generate_sources` copies both into one flat directory, the layout of an FMU's
+``sources/``.  A function given another directory (``c_dir``) takes the controller's files
+from there, e.g. the tests build every FMU of a session from one snapshot of both.
+The compiler, :data:`CFLAGS`, :class:`BuildError` and the sanitizer switch have their home in
+:mod:`robot_model.cbuild` (shared with the plant's contact kernel) and are re-exported here.
 
 Sanitizer build: with ``FMU_CONTROLLER_SANITIZE=1`` every library (FMUs and ctypes test
 libraries) is compiled with AddressSanitizer and UndefinedBehaviorSanitizer
@@ -23,7 +28,6 @@ ASan-built must preload the sanitizer runtime: see ``tests/sanitize.sh``.
 """
 from __future__ import annotations
 
-import os
 import platform
 import shutil
 import subprocess
@@ -33,41 +37,27 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from robot_model.cbuild import C_DIR as ROBOT_C_DIR
+from robot_model.cbuild import CFLAGS, SANITIZE_ENV, SANITIZE_FLAGS, BuildError, compile_shared, sanitize_enabled
+from robot_model.cbuild import find_compiler as _compiler
+from robot_model.codegen import write_robot_data
 from robot_model.urdf import RobotModel, load_robot
 
-from .codegen import write_model_vars, write_robot_data
+from .codegen import write_model_vars
 from .model_description import fmu_info_header, model_description
 from .sources import CMAKE_FILE, CORE_SOURCES, GENERATED_SOURCES, TEST_FILES, TEST_SOURCES, fmi_wrapper_sources
 
-__all__ = ["C_DIR", "CMAKE_DIR", "CFLAGS", "Platform", "PLATFORMS", "native_platform", "platform_unavailable",
+__all__ = ["C_DIR", "ROBOT_C_DIR", "CMAKE_DIR", "CFLAGS", "Platform", "PLATFORMS", "native_platform", "platform_unavailable",
            "cross_compile", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "SANITIZE_ENV",
            "SANITIZE_FLAGS", "sanitize_enabled", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 
+#: The controller's hand-written C sources (the robot's are in :data:`ROBOT_C_DIR`).
 C_DIR = Path(__file__).resolve().parent / "c"
-#: ``-ffp-contract=off``: no fused multiply-add contraction (GCC's default in ISO C mode, not
-#: clang's), so that the aarch64 binary gives the x86_64 one's results bit for bit.
-CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
-                           "-Werror", "-fvisibility=hidden")
-
 
 #: CMake toolchain files of the cross builds (not shipped in the FMU).
 CMAKE_DIR = C_DIR / "cmake"
-#: Environment variable: ``1`` builds with :data:`SANITIZE_FLAGS` (see module doc).
-SANITIZE_ENV = "FMU_CONTROLLER_SANITIZE"
-#: Extra compiler flags of the sanitizer build.
-SANITIZE_FLAGS: tuple[str, ...] = ("-fsanitize=address,undefined", "-fno-sanitize-recover=all",
-                                   "-fno-omit-frame-pointer", "-g")
 _SANITIZE_MARKER = "fmu_sanitize.h"
-
-
-def sanitize_enabled() -> bool:
-    """True when ``$FMU_CONTROLLER_SANITIZE`` asks for the ASan + UBSan build (``1``, ``true``, ``yes``)."""
-    return os.environ.get(SANITIZE_ENV, "").strip().lower() in ("1", "true", "yes", "on")
-
-
-class BuildError(RuntimeError):
-    """The C compiler failed; the message holds its command line and output."""
 
 
 @dataclass(frozen=True)
@@ -166,23 +156,37 @@ def fmi_include_dir(version: int) -> Path:
     return d
 
 
-def _c_files(c_dir: Path | None = None) -> dict[str, Path]:
-    d = C_DIR if c_dir is None else Path(c_dir)
+def _dir_files(d: Path) -> dict[str, Path]:
     if not d.is_dir():
         raise BuildError(f"C source directory {d} is not a directory")
     return {f.name: f for f in sorted(d.iterdir()) if f.suffix in (".c", ".h") or f.name == CMAKE_FILE}
 
 
+def _c_files(c_dir: Path | None = None) -> dict[str, Path]:
+    """Hand-written files by name: ``robot_model/c`` and the controller's ``c/`` (or ``c_dir``).
+
+    A file of ``c_dir`` replaces the robot's file of the same name (a snapshot of both
+    directories in one); the two source directories of the repository must not share a name.
+    """
+    files = _dir_files(ROBOT_C_DIR)
+    own = _dir_files(C_DIR if c_dir is None else Path(c_dir))
+    if c_dir is None and files.keys() & own.keys():
+        raise BuildError(f"{sorted(files.keys() & own.keys())} are both in {ROBOT_C_DIR} and {C_DIR}")
+    files.update(own)
+    return dict(sorted(files.items()))
+
+
 def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | None = None,
                      test_hooks: bool = False, c_dir: Path | None = None) -> list[Path]:
-    """Copy ``c/*.c|*.h`` (and ``CMakeLists.txt``) into ``src_dir``; generate robot_data.* and
-    model_vars.* there.
+    """Copy ``robot_model/c/*.c|*.h`` and ``c/*.c|*.h`` (and ``CMakeLists.txt``) into ``src_dir``
+    (one flat directory); generate robot_data.* and model_vars.* there.
 
     With ``fmi_version`` 2 or 3 also generate ``fmu_info.h`` (model identifier and the
     GUID / instantiation token of the matching ``modelDescription.xml``), which the FMI
     wrapper includes.  The test-only files (:data:`TEST_FILES`) are copied only with
-    ``test_hooks``.  ``c_dir`` replaces ``c/`` as the directory of the hand-written files
-    (None: :data:`C_DIR`).
+    ``test_hooks``.  ``c_dir`` replaces ``c/`` as the directory of the controller's
+    hand-written files (None: :data:`C_DIR`); a file there of the same name as one in
+    :data:`ROBOT_C_DIR` replaces it.
     """
     model = robot if isinstance(robot, RobotModel) else load_robot(robot)
     src_dir = Path(src_dir)
@@ -210,13 +214,6 @@ def generate_sources(robot: RobotModel | str, src_dir: Path, fmi_version: int | 
     return files
 
 
-def _compiler() -> str:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-    if not cc:
-        raise BuildError("no C compiler found: install gcc or clang, or set CC")
-    return cc
-
-
 def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_version: int | None = None,
                     extra_flags: Sequence[str] = ()) -> Path:
     """Compile the C files ``names`` of ``src_dir`` into the shared library ``out_path``.
@@ -224,24 +221,8 @@ def compile_sources(src_dir: Path, names: Sequence[str], out_path: Path, fmi_ver
     ``fmi_version`` None: default symbol visibility (ctypes tests); 2 or 3: hidden
     visibility except the FMI functions, FMI headers from fmpy on the include path.
     """
-    src_dir, out_path = Path(src_dir), Path(out_path)
-    flags = list(CFLAGS)
-    if sanitize_enabled():
-        flags += SANITIZE_FLAGS
-    if fmi_version is None:
-        flags.remove("-fvisibility=hidden")
-    else:
-        flags += ["-I", str(fmi_include_dir(fmi_version))]
-    missing = [n for n in names if not (src_dir / n).exists()]
-    if missing:
-        raise BuildError(f"missing C sources {missing} in {C_DIR}")
-    srcs = [str(src_dir / n) for n in names]
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [_compiler(), *flags, *extra_flags, "-shared", "-I", str(src_dir), "-o", str(out_path), *srcs, "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        raise BuildError(f"C compilation failed ({' '.join(cmd)}):\n{res.stdout}{res.stderr}")
-    return out_path
+    fmi = [] if fmi_version is None else ["-I", str(fmi_include_dir(fmi_version))]
+    return compile_shared(src_dir, names, out_path, [*fmi, *extra_flags], hidden=fmi_version is not None)
 
 
 def cross_compile(src_dir: Path, fmi_version: int, out_path: Path, target: Platform) -> Path:

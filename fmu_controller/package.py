@@ -31,6 +31,7 @@ import zipfile
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from robot_model.cbuild import CACHE_ENV, cache_root
 from robot_model.urdf import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
 from .build import (PLATFORMS, BuildError, compile_sources, cross_compile, generate_sources, native_platform,
@@ -44,8 +45,6 @@ __all__ = ["FMUS_DIR", "CACHE_ENV", "platform_folder", "plan_platforms", "fmu_pl
 
 #: Prebuilt FMUs installed with the package (``pip install`` builds them here).
 FMUS_DIR = Path(__file__).resolve().parent / "fmus"
-#: Environment variable overriding the cache directory of FMUs built on demand.
-CACHE_ENV = "FMU_CONTROLLER_CACHE"
 
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)  # fixed timestamps: identical inputs give identical archives
 
@@ -293,14 +292,6 @@ def _stored_hash(fmu: Path) -> str | None:
         return None
 
 
-def _cache_dir() -> Path:
-    env = os.environ.get(CACHE_ENV)
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "fmu_controller"
-
-
 def fmu_path(robot: RobotModel | str | Path, fmi_version: int) -> Path:
     """Path of the controller FMU for ``robot`` and FMI ``fmi_version`` (2 or 3).
 
@@ -317,7 +308,7 @@ def fmu_path(robot: RobotModel | str | Path, fmi_version: int) -> Path:
     shipped = FMUS_DIR / f"{ident}.fmu"
     if shipped.is_file() and _stored_hash(shipped) == current:
         return shipped
-    cached = _cache_dir() / current[:16] / f"{ident}.fmu"
+    cached = cache_root() / current[:16] / f"{ident}.fmu"
     if cached.is_file() and _stored_hash(cached) == current:
         return cached
     try:

@@ -5,13 +5,14 @@ contact deflections.  Through Exudyn's output functions that is 4 connector outp
 rotations and 4 marker positions per step (two-hand grasp), each re-running the tree's
 kinematics.  :class:`ContactKernel` computes all of it from the ODE2 state vectors the plant
 fetches once per step, in ``c/plant_kernel.c``: forward kinematics of the contact frames on the
-controller's own rigid-body model (``fmu_controller/c/rbd.c`` with the ``robot_data.c``
-generated from the same URDF) and the spring-damper laws of the plant's connectors.
+robot's C rigid-body model (``robot_model/c/rbd.c``, the one the controller FMU compiles too,
+with the ``robot_data.c`` generated from the same URDF by :mod:`robot_model.codegen`) and the
+spring-damper laws of the plant's connectors.
 
-Build: the C files are generated and compiled on first use (``fmu_controller.build``, imported
-lazily here, so that ``plant_exudyn`` does not import ``fmu_controller`` at module level) into
-``$FMU_CONTROLLER_CACHE/plant_kernel/<hash>/`` (default ``~/.cache/fmu_controller``), keyed by
-the hash of the exact sources and flags; the same C compiler as the FMU build is needed.
+Build: the C files are generated and compiled on first use (:mod:`robot_model.cbuild`: the
+compiler and flags of the FMU build) into ``plant_kernel/<hash>/`` of the build cache
+(:func:`robot_model.cbuild.cache_root`), keyed by the hash of the exact sources and flags.
+Everything comes from :mod:`robot_model`; the plant never imports the controller package.
 
 The contact parameters ``k, d, kr, dr`` are an input of every call (:meth:`ContactKernel.params`),
 so a change (:meth:`plant_exudyn.plant.Plant.set_contact_parameters`) takes effect at the next
@@ -28,21 +29,17 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_model.cbuild import C_DIR, CFLAGS, SANITIZE_FLAGS, cache_root, compile_shared, sanitize_enabled
+from robot_model.codegen import write_robot_data
+
 __all__ = ["ContactKernel", "kernel_library", "KERNEL_SOURCE"]
 
-#: The kernel's own C file (its other sources come from ``fmu_controller/c`` and the codegen).
+#: The kernel's own C file (its other sources come from ``robot_model/c`` and the codegen).
 KERNEL_SOURCE = Path(__file__).resolve().parent / "c" / "plant_kernel.c"
 _NAMES = ("mat3.c", "rbd.c", "robot_data.c", "plant_kernel.c")
 _HEADERS = ("mat3.h", "rbd.h", "robot_data.h")
+_ROBOT_FILES = ("mat3.c", "mat3.h", "rbd.c", "rbd.h")
 _LIBS: dict[str, ctypes.CDLL] = {}
-
-
-def _cache_root() -> Path:
-    env = os.environ.get("FMU_CONTROLLER_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "fmu_controller"
 
 
 def kernel_library(robot) -> ctypes.CDLL:
@@ -59,26 +56,27 @@ def kernel_library(robot) -> ctypes.CDLL:
 
     Raises
     ------
-    fmu_controller.build.BuildError
+    robot_model.cbuild.BuildError
         if there is no C compiler or the compilation fails (the message has its output).
     """
-    from fmu_controller.build import CFLAGS, compile_sources, generate_sources  # lazy: see module doc
-
     with tempfile.TemporaryDirectory(prefix="plant_kernel_") as tmp:
         src = Path(tmp)
-        generate_sources(robot, src)
+        for name in _ROBOT_FILES:
+            shutil.copy2(C_DIR / name, src / name)
+        write_robot_data(robot, src)
         shutil.copy2(KERNEL_SOURCE, src / KERNEL_SOURCE.name)
-        h = hashlib.sha256(" ".join(CFLAGS).encode())
+        flags = (*CFLAGS, *SANITIZE_FLAGS) if sanitize_enabled() else CFLAGS
+        h = hashlib.sha256(" ".join(flags).encode())
         for name in (*_NAMES, *_HEADERS):
             h.update(name.encode() + b"\0" + (src / name).read_bytes())
         key = h.hexdigest()[:16]
         if key in _LIBS:
             return _LIBS[key]
-        out = _cache_root() / "plant_kernel" / key / "plant_kernel.so"
+        out = cache_root() / "plant_kernel" / key / "plant_kernel.so"
         if not out.is_file():
             out.parent.mkdir(parents=True, exist_ok=True)
             part = out.parent / f".plant_kernel.{os.getpid()}.so"  # concurrent builders: atomic rename
-            compile_sources(src, _NAMES, part)
+            compile_shared(src, _NAMES, part)
             os.replace(part, out)
     lib = ctypes.CDLL(str(out))
     P = ctypes.c_void_p

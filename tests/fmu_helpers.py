@@ -23,7 +23,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 from fmpy.fmi3 import FMU3Slave
 
-from fmu_controller.build import C_DIR, CMAKE_FILE
+from fmu_controller.build import C_DIR, CMAKE_FILE, ROBOT_C_DIR
 from fmu_controller.package import available_robots, build_fmu
 from robot_model.urdf import documented_q0, load_robot
 
@@ -31,13 +31,15 @@ _TMP = Path(tempfile.mkdtemp(prefix="fmus_"))
 
 
 def _snapshot_c_sources() -> Path:
-    """One snapshot of ``c/`` from which every FMU of the session is built (passed to
-    :func:`build_fmu` as ``c_dir``), so that FMI 2 and FMI 3 binaries compared with each
-    other come from the same sources even while the C files are being edited."""
+    """One flat snapshot of ``robot_model/c`` and ``fmu_controller/c`` from which every FMU of
+    the session is built (passed to :func:`build_fmu` as ``c_dir``), so that FMI 2 and FMI 3
+    binaries compared with each other come from the same sources even while the C files are
+    being edited."""
     snap = _TMP / "c_snapshot"
     snap.mkdir()
-    for f in sorted(C_DIR.iterdir()):
+    for f in [*sorted(ROBOT_C_DIR.iterdir()), *sorted(C_DIR.iterdir())]:
         if f.suffix in (".c", ".h") or f.name == CMAKE_FILE:
+            assert not (snap / f.name).exists(), f"{f.name} is in both {ROBOT_C_DIR} and {C_DIR}"
             shutil.copy2(f, snap / f.name)
     return snap
 

@@ -1,6 +1,6 @@
 """Tests of ``fmu_controller/sources.py`` and of the import structure it exists for.
 
-Oracles: the files on disk in ``fmu_controller/c`` and the import statements of the modules
+Oracles: the files on disk in ``fmu_controller/c`` and ``robot_model/c`` and the import statements of the modules
 (read with :mod:`ast`, including imports inside functions, which hide cycles from a plain
 ``import``).
 """
@@ -11,30 +11,36 @@ from pathlib import Path
 
 import pytest
 
-from fmu_controller.build import C_DIR
+from fmu_controller.build import C_DIR, ROBOT_C_DIR
 from fmu_controller.sources import CORE_SOURCES, GENERATED_SOURCES, fmi_wrapper_sources, source_files
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def module_imports(package: str) -> dict[str, set[str]]:
-    """Every module of ``package`` (but ``__init__``) -> the modules it imports anywhere in its code."""
+def source_imports(text: str, package: str) -> set[str]:
+    """The modules a source text of ``package`` imports anywhere (also inside functions)."""
+    deps: set[str] = set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, ast.Import):
+            deps.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = package + ("." + base if base else "")
+            deps.add(base)
+            deps.update(f"{base}.{a.name}" for a in node.names)
+    return deps
+
+
+def module_imports(package: str, with_init: bool = False) -> dict[str, set[str]]:
+    """Every module of ``package`` (but ``__init__`` unless ``with_init``) -> the modules it imports
+    anywhere in its code."""
     graph: dict[str, set[str]] = {}
     for path in sorted((ROOT / package).glob("*.py")):
-        if path.stem == "__init__":
+        if path.stem == "__init__" and not with_init:
             continue
-        name = f"{package}.{path.stem}"
-        deps: set[str] = set()
-        for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if isinstance(node, ast.Import):
-                deps.update(a.name for a in node.names)
-            elif isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    base = package + ("." + base if base else "")
-                deps.add(base)
-                deps.update(f"{base}.{a.name}" for a in node.names)
-        graph[name] = {d for d in deps if d != name}
+        name = package if path.stem == "__init__" else f"{package}.{path.stem}"
+        graph[name] = {d for d in source_imports(path.read_text(), package) if d != name}
     return graph
 
 
@@ -78,12 +84,39 @@ def test_build_and_model_description_depend_one_way():
     assert not any(d.startswith("fmu_controller.") for d in g["fmu_controller.sources"])
 
 
+def _imports_of(graph: dict[str, set[str]], package: str) -> dict[str, set[str]]:
+    """Per module of ``graph``, the imports of ``package`` or its modules (empty ones left out)."""
+    hits = {m: {d for d in deps if d == package or d.startswith(package + ".")} for m, deps in graph.items()}
+    return {m: d for m, d in hits.items() if d}
+
+
+@pytest.mark.parametrize("package", ["plant_exudyn", "robot_model"])
+def test_package_never_imports_the_controller(package):
+    graph = module_imports(package, with_init=True)
+    assert package in graph and len(graph) > 2
+    assert _imports_of(graph, "fmu_controller") == {}
+
+
+def test_controller_import_check_can_fail():
+    # an import inside a function (how plant_exudyn.kernel imported the build before) is seen
+    deps = source_imports("def f():\n    from fmu_controller.build import CFLAGS\n", "plant_exudyn")
+    assert _imports_of({"m": deps}, "fmu_controller") == {"m": {"fmu_controller.build",
+                                                                 "fmu_controller.build.CFLAGS"}}
+    assert _imports_of({"m": source_imports("import fmu_controller_x\n", "p")}, "fmu_controller") == {}
+
+
+def test_robot_and_controller_c_sources_are_disjoint():
+    names = lambda d: {f.name for f in d.iterdir() if f.suffix in (".c", ".h")}  # noqa: E731
+    assert {"mat3.c", "mat3.h", "rbd.c", "rbd.h"} <= names(ROBOT_C_DIR)
+    assert not names(ROBOT_C_DIR) & names(C_DIR)
+
+
 @pytest.mark.parametrize("fmi_version", [2, 3])
 def test_source_files_exist_and_are_all_compiled(fmi_version):
     names = source_files(fmi_version)
     assert len(names) == len(set(names))
     hand_written = [n for n in names if n not in GENERATED_SOURCES]
-    assert all((C_DIR / n).is_file() for n in hand_written), hand_written
+    assert all((C_DIR / n).is_file() or (ROBOT_C_DIR / n).is_file() for n in hand_written), hand_written
     assert set(CORE_SOURCES) | set(fmi_wrapper_sources(fmi_version)) == set(hand_written)
     other = 5 - fmi_version
     assert f"fmi{other}.c" not in names

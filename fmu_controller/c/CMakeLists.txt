@@ -6,7 +6,7 @@
 # no FMA contraction, so that every platform gives the same bits).
 #
 #   cmake -S <this dir> -B build -DFMI_HEADERS=<dir of fmi2Functions.h / fmi3Functions.h>
-#         [-DGENERATED_DIR=<dir>] [-DFMI_VERSIONS="2;3"]
+#         [-DGENERATED_DIR=<dir>] [-DROBOT_MODEL_C_DIR=<dir>] [-DFMI_VERSIONS="2;3"]
 #         [-DCMAKE_TOOLCHAIN_FILE=<this dir>/cmake/toolchain-mingw64.cmake]
 #   cmake --build build
 #
@@ -18,6 +18,10 @@
 # MODEL_IDENTIFIER ends in _fmiV (an FMU's sources/ folder has the one of its version).
 # Versions without an fmu_info.h are skipped with a message; FMI_VERSIONS restricts them.
 #
+# ROBOT_MODEL_C_DIR (default: this directory, the flat layout of an FMU's sources/ folder)
+# holds the robot's C rigid-body model mat3.[ch] and rbd.[ch]; in the repository it is
+# robot_model/c (-DROBOT_MODEL_C_DIR=<repo>/robot_model/c).
+#
 # Targets: fmu_controller_core (static library: the law, the robot model, the instance
 # logic; no FMI dependency) and one shared library per FMI version, named after the model
 # identifier without a "lib" prefix (e.g. two_arm_humanoid_fmi2.so), ready for the FMU's
@@ -27,18 +31,28 @@ project(fmu_controller C)
 
 set(GENERATED_DIR "${CMAKE_CURRENT_SOURCE_DIR}" CACHE PATH
     "directory of the generated robot_data.[ch], model_vars.[ch] and fmu_info.h")
+set(ROBOT_MODEL_C_DIR "${CMAKE_CURRENT_SOURCE_DIR}" CACHE PATH
+    "directory of the robot's C rigid-body model mat3.[ch], rbd.[ch] (robot_model/c in the repository)")
 set(FMI_HEADERS "" CACHE PATH "directory of the FMI 2 / FMI 3 headers (e.g. fmpy's c-code)")
 set(FMI_VERSIONS "2;3" CACHE STRING "FMI versions to build (those with an fmu_info.h)")
 
 # Keep in step with fmu_controller/build.py CORE_SOURCES and fmi_wrapper_sources()
 # (tests/cmake_build_test.py checks it).
 set(CORE_SOURCES linalg.c mat3.c rbd.c eig_extremes.c tree_ltl.c law_pinv.c law.c model.c)
+# the ones of them in ROBOT_MODEL_C_DIR (robot_model/c), the others are in this directory
+set(ROBOT_MODEL_SOURCES mat3.c rbd.c)
 set(WRAPPER_SOURCES_COMMON fmu_common.c fmu_derivative.c)
 
 foreach(f robot_data.c robot_data.h model_vars.c model_vars.h)
   if(NOT EXISTS "${GENERATED_DIR}/${f}")
     message(FATAL_ERROR "GENERATED_DIR=${GENERATED_DIR} has no ${f}: point it at an FMU's sources/ "
                         "folder or at the output of fmu_controller.build.generate_sources")
+  endif()
+endforeach()
+foreach(f ${ROBOT_MODEL_SOURCES} mat3.h rbd.h)
+  if(NOT EXISTS "${ROBOT_MODEL_C_DIR}/${f}")
+    message(FATAL_ERROR "ROBOT_MODEL_C_DIR=${ROBOT_MODEL_C_DIR} has no ${f}: point it at an FMU's sources/ "
+                        "folder or at robot_model/c of the repository")
   endif()
 endforeach()
 
@@ -67,12 +81,17 @@ endfunction()
 
 set(core_files)
 foreach(f ${CORE_SOURCES})
-  list(APPEND core_files "${CMAKE_CURRENT_SOURCE_DIR}/${f}")
+  if(f IN_LIST ROBOT_MODEL_SOURCES)
+    list(APPEND core_files "${ROBOT_MODEL_C_DIR}/${f}")
+  else()
+    list(APPEND core_files "${CMAKE_CURRENT_SOURCE_DIR}/${f}")
+  endif()
 endforeach()
 list(APPEND core_files "${GENERATED_DIR}/robot_data.c" "${GENERATED_DIR}/model_vars.c")
 
 add_library(fmu_controller_core STATIC ${core_files})
-target_include_directories(fmu_controller_core PUBLIC "${GENERATED_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}")
+target_include_directories(fmu_controller_core PUBLIC "${GENERATED_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}"
+                           "${ROBOT_MODEL_C_DIR}")
 controller_flags(fmu_controller_core)
 
 foreach(v ${FMI_VERSIONS})

@@ -1,7 +1,7 @@
 /* The plant's per-step contact kernel: contact wrenches, deflection check and object pose
  * from the ODE2 state vectors, in one call (plant_exudyn/kernel.py loads it by ctypes).
  *
- * Kinematics of the arms: the controller's own rigid-body model (fmu_controller/c/rbd.c on
+ * Kinematics of the arms: the robot's C rigid-body model (robot_model/c/rbd.c, the controller's too, on
  * the robot_data.c generated from the same URDF as Exudyn's kinematic tree).  The object is
  * a rigid body on a NodeRigidBodyRotVecLG: position p = ref_p + c_p, rotation
  * R = exp(ref_psi + c_psi), velocity coordinates (v world, omega body frame).
