@@ -5,6 +5,10 @@
 * ``robot_model/robots/*.urdf``: the shipped robot descriptions, the single source of truth.
 * :mod:`robot_model.so3`: the SO(3) helpers (rotation vector, xyz Euler angles, skew,
   fingertip-triangle frame), one implementation for the plant, the master and the analysis.
+* ``robot_model/c`` (``mat3.[ch]``, ``rbd.[ch]``): the robot's C rigid-body model, compiled
+  into the controller FMU and into the plant's contact kernel; :mod:`robot_model.codegen`
+  generates its tables (``robot_data.[ch]``) from the URDF and :mod:`robot_model.cbuild`
+  compiles it (the one compiler lookup and ``CFLAGS``).
 
 This package depends on numpy only; ``fmu_controller``, ``plant_exudyn`` and ``cosim`` import
 from it and never from each other for anything about the robot.
