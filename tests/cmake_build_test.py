@@ -7,6 +7,9 @@
   same doStep outputs bit for bit (the golden sequence of ``golden_dostep_test.py``).
 * An FMU's own ``sources/`` folder (which ships the CMakeLists.txt) builds with the
   defaults.
+* In the repository (``-S fmu_controller/c -DROBOT_MODEL_C_DIR=robot_model/c``) it builds the
+  same FMI 3 library (same doStep outputs); without ``ROBOT_MODEL_C_DIR`` the configure step
+  fails naming the option.
 
 Needs ``cmake`` and a C compiler on the PATH (a missing one fails, it does not skip).
 """
@@ -21,7 +24,8 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from fmu_controller.build import C_DIR, CMAKE_FILE, CORE_SOURCES, fmi_include_dir, fmi_wrapper_sources, generate_sources
+from fmu_controller.build import (C_DIR, CMAKE_FILE, CORE_SOURCES, ROBOT_C_DIR, fmi_include_dir, fmi_wrapper_sources,
+                                  generate_sources)
 from fmu_controller.package import platform_folder
 from fmu_helpers import C_SNAPSHOT, built_fmu
 from golden_dostep_test import run_case
@@ -89,6 +93,23 @@ def test_cmake_libraries_give_the_python_build_outputs(fresh_build, version, tmp
     unzipdir = _swap_binary(built_fmu(ROBOT, version), lib, version, tmp_path)
     for case in ("default", "full"):
         assert run_case(ROBOT, version, case, unzipdir) == run_case(ROBOT, version, case)
+
+
+def test_in_tree_build_takes_the_robot_model_from_robot_model_c(fresh_build, tmp_path):
+    # docs/architecture.md: cmake -S fmu_controller/c ... -DROBOT_MODEL_C_DIR=robot_model/c
+    gen = fresh_build.parent / "gen"
+    build = _cmake_build(C_DIR, tmp_path / "build", GENERATED_DIR=str(gen), ROBOT_MODEL_C_DIR=str(ROBOT_C_DIR),
+                         FMI_HEADERS=str(fmi_include_dir(3)), FMI_VERSIONS="3")
+    _, ext = platform_folder(3)
+    unzipdir = _swap_binary(built_fmu(ROBOT, 3), build / f"{ROBOT}_fmi3{ext}", 3, tmp_path / "swap")
+    assert run_case(ROBOT, 3, "default", unzipdir) == run_case(ROBOT, 3, "default")
+
+
+def test_in_tree_build_without_robot_model_c_dir_names_the_option(fresh_build, tmp_path):
+    res = subprocess.run([shutil.which("cmake") or "cmake", "-S", str(C_DIR), "-B", str(tmp_path / "b"),
+                          f"-DGENERATED_DIR={fresh_build.parent / 'gen'}"], capture_output=True, text=True)
+    assert res.returncode != 0
+    assert "ROBOT_MODEL_C_DIR" in res.stderr and "has no mat3.c" in res.stderr
 
 
 def test_fmu_sources_build_with_the_shipped_cmake_file(tmp_path):
