@@ -47,8 +47,8 @@ from .codegen import write_model_vars
 from .model_description import fmu_info_header, model_description
 from .sources import CMAKE_FILE, CORE_SOURCES, GENERATED_SOURCES, TEST_FILES, TEST_SOURCES, fmi_wrapper_sources
 
-__all__ = ["C_DIR", "ROBOT_C_DIR", "CMAKE_DIR", "CFLAGS", "Platform", "PLATFORMS", "native_platform", "platform_unavailable",
-           "cross_compile", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "SANITIZE_ENV",
+__all__ = ["C_DIR", "ROBOT_C_DIR", "CMAKE_DIR", "CFLAGS", "Platform", "PLATFORMS", "native_platform",
+           "platform_unavailable", "cross_compile", "CORE_SOURCES", "TEST_SOURCES", "TEST_FILES", "CMAKE_FILE", "SANITIZE_ENV",
            "SANITIZE_FLAGS", "sanitize_enabled", "generate_sources", "compile_sources", "compile_library",
            "fmi_include_dir", "fmi_wrapper_sources", "BuildError"]
 

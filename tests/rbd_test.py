@@ -1,4 +1,4 @@
-"""Tests of the controller's C rigid-body model (``fmu_controller/c/rbd.c``).
+"""Tests of the robot's C rigid-body model (``robot_model/c/rbd.c``, compiled into the controller).
 
 Oracles: Pinocchio (frame placements, Jacobians, classical accelerations, CRBA, RNEA) built
 from the same URDF file; central finite differences of the C forward kinematics; the
