@@ -12,7 +12,8 @@
   measures the difference over more steps and without ``-ffp-contract=off``).
 
 The cross tools (``x86_64-w64-mingw32-gcc``, ``aarch64-linux-gnu-gcc``, ``cmake``,
-``wine``, ``qemu-aarch64``) are installed by ``.ci/run``: a missing one fails these tests, it
+``wine``, ``qemu-aarch64``) are installed by ``tools/system_packages.sh`` (README's first command,
+``.ci/run``): a missing one fails these tests, it
 does not skip them.
 """
 from __future__ import annotations
@@ -48,7 +49,7 @@ def _tool(*names: str) -> str:
         p = shutil.which(n) or (n if os.path.isabs(n) and os.access(n, os.X_OK) else None)
         if p:
             return p
-    raise AssertionError(f"{' or '.join(names)} not found: .ci/run installs it (apt-get install -y "
+    raise AssertionError(f"{' or '.join(names)} not found: tools/system_packages.sh installs it (apt-get install -y "
                          f"gcc-mingw-w64-x86-64 gcc-aarch64-linux-gnu wine64 qemu-user)")
 
 
@@ -185,7 +186,7 @@ def test_cli_names_skipped_platforms(monkeypatch, tmp_path, capsys):
 
 def test_cross_tools_are_installed():
     for name in CROSS:
-        assert platform_unavailable(name) is None, f"{name}: {platform_unavailable(name)} (.ci/run installs it)"
+        assert platform_unavailable(name) is None, f"{name}: {platform_unavailable(name)} (tools/system_packages.sh installs it)"
 
 
 @pytest.mark.parametrize("version", [2, 3])
