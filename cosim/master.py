@@ -270,7 +270,8 @@ class CoSimulation:
         y_tau = y[tb.output_slice["tau"]]  # views, taken once
         u_qd = u[tb.input_slice["qd"]]
         s_f = tb.input_slice["f"]
-        f_last = np.zeros(s_f.stop - s_f.start) if any(f["kind"] == "sensor_dropout" for f in sc.faults) else None
+        u_f = u[s_f]  # view, taken once (the dropout hold copies it every step)
+        f_last = np.zeros(u_f.size) if any(f["kind"] == "sensor_dropout" for f in sc.faults) else None
         ref_slices = [(refs[c.target], tb.input_slice[c.target]) for c in MASTER_TO_FMU]
         ref_varying = [(sig, s) for sig, s in ref_slices if not sig.constant]
         d_buf, r_buf = np.zeros(3), np.zeros((3, 3))  # scratch of the per-step checks
@@ -322,7 +323,7 @@ class CoSimulation:
                         raise _Failure("non-finite plant measurement (q, qd or f)")
                     state["dropout_steps"] += 1
                 if f_last is not None:
-                    f_last[:] = u[s_f]
+                    f_last[:] = u_f
                 if qdm > qd_max:
                     raise _Failure(f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s")
                 if qdm > max_qd:
