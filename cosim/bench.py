@@ -278,11 +278,13 @@ def run_bench(out_dir: str | Path, quick: bool = False, repeats: int | None = No
     res["sweep_scaling"] = med(scaling)
     import exudyn
 
+    from plant_exudyn.engine import module_name
+
     res["meta"] = {"quick": quick, "repeats": R, "macro_steps": steps, "realtime_t_end_s": t_rt,
                    "sweep_t_end_s": t_sweep, "sweep_points": points, "cpu_count": os.cpu_count(),
                    "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
                    "python": platform.python_version(), "exudyn": exudyn.__version__,
-                   "exudyn_module": "fast" if getattr(exudyn, "__useExudynFast", False) else "standard",
+                   "exudyn_module": module_name(),
                    "fmu_dostep_note": dostep_note,
                    "samples": {**reps, **{f"realtime_factor.{k}": v for k, v in rt.items()},
                                "sweep_scaling": scaling}}

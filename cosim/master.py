@@ -277,7 +277,7 @@ class CoSimulation:
         d_buf, r_buf = np.zeros(3), np.zeros((3, 3))  # scratch of the per-step checks
 
         t0 = float(plant.time)
-        state = {"t": t0, "k": 0, "failure": None, "dropout_steps": 0}
+        state = {"t": t0, "k": 0, "failure": None, "dropout_steps": 0, "plant_engine": plant.engine if lean else None}
         max_drift = max_rot = 0.0
         max_qd = 0.0
         wall0 = _time.perf_counter()
@@ -464,6 +464,7 @@ class CoSimulation:
             "fmi_version": sc.fmi_version,
             "order": sc.simulation["order"],
             "fmu": str(self.fmu_file),
+            "plant_engine": state.get("plant_engine"),
             "wall_time_s": wall,
             "realtime_factor": (t_reached - (t[0] if rec.n else 0.0)) / wall if wall > 0 else None,
         }

@@ -89,6 +89,11 @@ class LeanPlant(Plant, Protocol):
         """The recorded extras: object twist, contact deflections and relative velocities."""
         ...
 
+    @property
+    def engine(self) -> str:
+        """The simulation engine and its build (recorded in the run's summary as ``plant_engine``)."""
+        ...
+
 
 @runtime_checkable
 class FaultPlant(Plant, Protocol):

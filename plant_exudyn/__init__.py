@@ -6,7 +6,11 @@ Public API (see ``docs/architecture.md``, section Plant, and ``docs/plant.md``):
     plant = build_plant("two_arm_humanoid", "two_hand", **options)
     plant.step(tau, 0.0005); m = plant.measure()
 """
-from .errors import PlantError
-from .plant import GRASPS, Plant, build_plant
+from .engine import select_module
+
+select_module()  # before any import of exudyn: the fast build unless the user chose (engine.py)
+
+from .errors import PlantError  # noqa: E402
+from .plant import GRASPS, Plant, build_plant  # noqa: E402
 
 __all__ = ["build_plant", "Plant", "PlantError", "GRASPS"]

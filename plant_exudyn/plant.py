@@ -32,6 +32,7 @@ import numpy as np
 from robot_model.so3 import right_jacobian_inverse, rotation_vector, triangle_frame
 from robot_model.urdf import GRASPS, RobotModel, load_robot
 
+from .engine import engine_description, load_exudyn
 from .errors import PlantError
 from .flexible import add_beam
 from .options import PlantOptions, parse_options
@@ -57,7 +58,7 @@ class Plant:
     """
 
     def __init__(self, robot: RobotModel, grasp: str, opts: PlantOptions) -> None:
-        import exudyn as exu
+        exu = load_exudyn()  # the fast build unless the user chose (plant_exudyn.engine)
 
         self._exu = exu
         self.robot = robot
@@ -440,6 +441,11 @@ class Plant:
     def time(self) -> float:
         """Simulation time in s."""
         return self._t
+
+    @property
+    def engine(self) -> str:
+        """The simulation engine and its build, e.g. ``"exudyn 1.13.6 (fast)"`` (see :mod:`plant_exudyn.engine`)."""
+        return engine_description()
 
     @property
     def step_size(self) -> float:
