@@ -115,7 +115,7 @@ def _cosim_figures(steps: int) -> dict[str, float]:
     plant_us = tp.t_step / n * 1e6
     # SolveSteps alone on a fresh plant, driven by the recorded torques
     p = build_plant(sc.robot_model, sc.grasp, **sc.plant)
-    mbs, solver, sims, kt = p.mbs, p.solver, p.simulation_settings, p.tree_object
+    mbs, solver, sims, apply_tau = p.mbs, p.solver, p.simulation_settings, p.apply_joint_torques
     it = solver.it
     h = p.step_size
     nsub = max(1, int(np.ceil(H / h - 1e-9)))
@@ -126,7 +126,7 @@ def _cosim_figures(steps: int) -> dict[str, float]:
         it.currentTime = ts
         it.endTime = ts + H
         it.currentStepSize = it.maxStepSize = it.initialStepSize = H / nsub
-        mbs.SetObjectParameter(kt, "jointForceVector", taus[k])
+        apply_tau(taus[k])
         solver.SolveSteps(mbs, sims)
     solve_us = (time.perf_counter() - t0) / n * 1e6
     return {"solve_steps_us": solve_us, "plant_step_us": plant_us, "cosim_step_us": cosim_us,

@@ -56,6 +56,7 @@ class PlantOptions:
     check_step_size: bool = True
     solver_settings: Mapping | None = None
     faults: Any = None
+    split_trees: bool = True
 
 
 _NAMES = {f.name for f in fields(PlantOptions)}
@@ -163,8 +164,9 @@ def parse_options(robot: RobotModel, grasp: str, options: Mapping[str, Any]) -> 
         raise ValueError("option 'solver_settings': give a dict of dotted exu.SimulationSettings paths -> values, "
                          "e.g. {'linearSolver.solverType': exu.LinearSolverType.EigenDense}")
     o.faults = parse_faults(robot, o.faults)
-    if not isinstance(o.check_step_size, (bool, np.bool_)):
-        raise ValueError(f"option 'check_step_size': need True or False, got {o.check_step_size!r}")
+    for k in ("check_step_size", "split_trees"):
+        if not isinstance(getattr(o, k), (bool, np.bool_)):
+            raise ValueError(f"option {k!r}: need True or False, got {getattr(o, k)!r}")
     return o
 
 

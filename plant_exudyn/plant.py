@@ -2,10 +2,15 @@
 
 Model
 -----
-* Arms/fingers: one ``ObjectKinematicTree`` on a ``NodeGenericODE2`` with the robot's ``nq``
-  minimal coordinates, built from :func:`robot_model.urdf.load_robot`.  Inputs are the joint
-  torques (``jointForceVector``, held over a macro step); viscous joint friction and an optional PD
-  hold about ``q0`` use the tree's built-in ``jointDControlVector`` / ``jointPControlVector``.
+* Arms/fingers: one ``ObjectKinematicTree`` on its own ``NodeGenericODE2`` per independent
+  subtree of the fixed root (each arm, each finger; :func:`plant_exudyn.tree.tree_partition`),
+  built from :func:`robot_model.urdf.load_robot`; the ODE2 coordinates are the robot's ``nq``
+  joint angles in joint order, then the object's.  One tree for all joints if the URDF's joint
+  order interleaves the subtrees, or with the option ``split_trees=False`` (the same physics;
+  ``docs/plant.md``, "Model structure", says why the split is cheaper).  Inputs are the joint
+  torques (``jointForceVector`` of each tree, its slice of ``tau``, held over a macro step);
+  viscous joint friction and an optional PD hold about ``q0`` use the trees' built-in
+  ``jointDControlVector`` / ``jointPControlVector``.
 * Object: a rigid body (rotation-vector Lie-group node, frame = object frame, COM at its origin)
   or, for the two-hand grasp, a flexible beam (:mod:`plant_exudyn.flexible`); ``"none"`` builds
   the arms alone.
@@ -37,7 +42,7 @@ from .flexible import add_beam
 from .options import PlantOptions, parse_options
 from .sensors import SensorModel
 from .stability import AUTO_HLAMBDA, BASE_STEP, RK4_LIMIT, max_eigenvalue
-from .tree import contact_frames, tree_data
+from .tree import contact_frames, tree_data, tree_partition
 
 __all__ = ["Plant", "build_plant", "GRASPS"]
 
@@ -97,16 +102,35 @@ class Plant:
         mbs = self._mbs = self._SC.AddSystem()
         td = tree_data(rob)
         self._td = td
-        self._node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=list(o.q0),
-                                                 initialCoordinates_t=list(o.qd0), numberOfODE2Coordinates=n))
+        # One ObjectKinematicTree per independent subtree of the fixed root (each arm / finger):
+        # every evaluation of a MarkerKinematicTreeRigid (each contact, several times per RK4
+        # stage) recomputes the transforms of ALL links of its tree, so per-chain trees make a
+        # contact cost its own chain only (docs/plant.md, "Model structure").  The ODE2
+        # coordinates must stay q in joint order (x[:nq] is q: kernel, measurements, analysis),
+        # so a split needs each subtree's joints contiguous in the joint order; if the URDF
+        # interleaves them (tree_partition gives None) the plant keeps one tree for all joints.
+        parts = tree_partition(rob) if o.split_trees else None
+        self._tree_ranges: list[tuple[int, int]] = parts if parts else [(0, n)]
         kp, kd = o.joint_pd if o.joint_pd is not None else (0.0, 0.0)
-        self._kt = mbs.AddObject(ObjectKinematicTree(
-            nodeNumber=self._node, jointTypes=td.joint_types, linkParents=td.parents,
-            jointTransformations=exu.Matrix3DList(td.transformations), jointOffsets=exu.Vector3DList(td.offsets),
-            linkInertiasCOM=exu.Matrix3DList(td.inertias), linkCOMs=exu.Vector3DList(td.coms),
-            linkMasses=td.masses, gravity=list(o.gravity), jointForceVector=[0.0] * n,
-            jointPControlVector=[kp] * n, jointDControlVector=list(o.joint_friction + kd),
-            jointPositionOffsetVector=list(o.q0), jointVelocityOffsetVector=[0.0] * n))
+        dctl = o.joint_friction + kd
+        self._tree_nodes: list[int] = []
+        self._kts: list[int] = []
+        self._link_of: list[tuple[int, int]] = [(-1, -1)] * n  # joint -> (tree object, link index in it)
+        for a, b in self._tree_ranges:
+            m = b - a
+            node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * m, initialCoordinates=list(o.q0[a:b]),
+                                               initialCoordinates_t=list(o.qd0[a:b]), numberOfODE2Coordinates=m))
+            kt = mbs.AddObject(ObjectKinematicTree(
+                nodeNumber=node, jointTypes=td.joint_types[a:b], linkParents=[pa - a if pa >= 0 else -1 for pa in td.parents[a:b]],
+                jointTransformations=exu.Matrix3DList(td.transformations[a:b]), jointOffsets=exu.Vector3DList(td.offsets[a:b]),
+                linkInertiasCOM=exu.Matrix3DList(td.inertias[a:b]), linkCOMs=exu.Vector3DList(td.coms[a:b]),
+                linkMasses=td.masses[a:b], gravity=list(o.gravity), jointForceVector=[0.0] * m,
+                jointPControlVector=[kp] * m, jointDControlVector=list(dctl[a:b]),
+                jointPositionOffsetVector=list(o.q0[a:b]), jointVelocityOffsetVector=[0.0] * m))
+            self._tree_nodes.append(node)
+            self._kts.append(kt)
+            for i in range(a, b):
+                self._link_of[i] = (kt, i - a)
 
         frames = contact_frames(rob, o.q0)
         self._contacts: list[tuple[int, int, int]] = []  # (connector, marker on robot, marker on object)
@@ -175,8 +199,8 @@ class Plant:
                     self._add_rigid_contact(ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper)
                 else:
                     m1 = mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=list(HT1[:3, 3])))
-                    con = rob.contacts[ic]
-                    m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._kt, linkNumber=con.parent,
+                    kt, link = self._link_of[rob.contacts[ic].parent]
+                    m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=kt, linkNumber=link,
                                                                 localPosition=list(td.contact_p[ic])))
                     cs = mbs.AddObject(CartesianSpringDamper(markerNumbers=[m0, m1], stiffness=[k] * 3, damping=[d] * 3))
                     self._contacts.append((cs, m0, m1))
@@ -186,11 +210,11 @@ class Plant:
 
     def _add_rigid_contact(self, ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper) -> None:
         mbs, td = self._mbs, self._td
-        con = self.robot.contacts[ic]
+        kt, link = self._link_of[self.robot.contacts[ic].parent]
         HT0 = np.eye(4)
         HT0[:3, :3] = td.contact_R[ic]
         HT0[:3, 3] = td.contact_p[ic]
-        m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._kt, linkNumber=con.parent, localHT=HT0))
+        m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=kt, linkNumber=link, localHT=HT0))
         cs = mbs.AddObject(RigidBodySpringDamper(markerNumbers=[m0, m1], stiffness=np.diag([k] * 3 + [kr] * 3),
                                                  damping=np.diag([d] * 3 + [dr] * 3)))
         self._contacts.append((cs, m0, m1))
@@ -260,6 +284,8 @@ class Plant:
         self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
         self._f_version = -1
         self._d3 = np.zeros(3)  # scratch of the deflection check
+        # per tree: (object, view of the held torque self._tau); self._tau is only ever written in place
+        self._tau_views = [(kt, self._tau[a:b]) for kt, (a, b) in zip(self._kts, self._tree_ranges)]
         self._h_set = None  # internal step size last set on the solver (None: set it at the next step)
         self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
@@ -373,7 +399,7 @@ class Plant:
         from .kernel import ContactKernel
 
         mbs, sd = self._mbs, self._mbs.systemData
-        tree_idx = np.asarray(sd.GetNodeLTGODE2(self._node), dtype=int)
+        tree_idx = np.concatenate([np.asarray(sd.GetNodeLTGODE2(nd), dtype=int) for nd in self._tree_nodes])
         obj_idx = np.asarray(sd.GetNodeLTGODE2(self._obj_node), dtype=int)
         if not (np.array_equal(tree_idx, np.arange(self.nq)) and np.array_equal(obj_idx, obj_idx[0] + np.arange(6))):
             raise PlantError(0.0, "contact kernel: unexpected ODE2 layout (tree not first or object node not contiguous)")
@@ -486,8 +512,7 @@ class Plant:
             tau = self._saturate(tau, t0)
         breaks = bool(self._pending) and self._pending[0]["time"] < t0 + dt - 1e-9
         # set every step: cheaper than comparing first (tau changes every macro step in a co-simulation)
-        mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
-        self._tau[:] = tau
+        self._hold_torques(tau)
         dist = self.options.disturbance if self._has_object else None
         self._version += 1
         # without a disturbance or a contact break inside the step the solver runs the nsub
@@ -768,8 +793,10 @@ class Plant:
         self._t = t
         clock = state.get("clock")
         self._clock = list(clock) if clock is not None and len(clock) == 3 else [t, None, 0]
-        self._tau = np.array(tau, dtype=float)
-        self._mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nq,):
+            raise ValueError(f"state: 'tau' needs {self.nq} entries, got shape {tau.shape}")
+        self._hold_torques(tau)
         self.sensors.set_state(state["sensors"])
         if "faults" in state:
             self._set_fault_state(state["faults"])
@@ -838,13 +865,13 @@ class Plant:
         try:
             sd.SetODE2Coordinates(x[:n])
             sd.SetODE2Coordinates_t(x[n:])
-            mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
+            self._set_tree_torques(tau)
             M = self._system_mass_matrix()
             s.ComputeODE2RHS(mbs)
             r = np.array(s.GetSystemResidual(), dtype=float)[:n]
         finally:
             sd.SetSystemState(saved)
-            mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
+            self._set_tree_torques(self._tau)
             if self.options.solver == "generalized_alpha":
                 self._restart()
         c, v = x[:n], x[n:]
@@ -859,9 +886,57 @@ class Plant:
         return self._sims
 
     @property
-    def tree_object(self) -> int:
-        """Exudyn object number of the arms' ``ObjectKinematicTree`` (its ``jointForceVector`` is ``tau``)."""
-        return int(self._kt)
+    def tree_objects(self) -> tuple[int, ...]:
+        """Exudyn object numbers of the ``ObjectKinematicTree`` objects, in joint order.
+
+        One per independent subtree of the fixed root (or one for all joints, see the module
+        docstring); tree ``i`` carries the joints ``tree_joint_ranges[i]``.  Set torques with
+        :meth:`apply_joint_torques`, not on the objects.
+        """
+        return tuple(int(kt) for kt in self._kts)
+
+    @property
+    def tree_joint_ranges(self) -> tuple[tuple[int, int], ...]:
+        """``(start, stop)`` joint index range of each tree of :attr:`tree_objects` (they cover ``0 .. nq``)."""
+        return tuple(self._tree_ranges)
+
+    def apply_joint_torques(self, tau: np.ndarray) -> None:
+        """Hold the joint torques ``tau`` in the kinematic trees from now on, without stepping.
+
+        What :meth:`step` does before it integrates (each tree's ``jointForceVector`` gets its
+        slice of ``tau``), for a replay that drives ``solver.SolveSteps`` directly, as
+        ``cosim bench`` does; :meth:`step` sets its own ``tau`` again.  No fault is applied here
+        (a ``torque_saturation`` clips in :meth:`step` only).  The torque becomes the held
+        torque of :meth:`get_state`.
+
+        Parameters
+        ----------
+        tau : array_like
+            ``nq`` finite joint torques (N m, or N for prismatic joints), joint order.
+
+        Raises
+        ------
+        ValueError
+            if ``tau`` does not have ``nq`` finite entries.
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nq,):
+            raise ValueError(f"tau: need {self.nq} joint torques, got shape {tau.shape}")
+        if not math.isfinite(float(tau.sum())) and not np.all(np.isfinite(tau)):
+            raise ValueError("tau: joint torques must be finite")
+        self._hold_torques(tau)
+
+    def _hold_torques(self, tau: np.ndarray) -> None:
+        """``self._tau[:] = tau`` and into every tree's ``jointForceVector`` (views of ``self._tau``)."""
+        self._tau[:] = tau
+        sop = self._mbs.SetObjectParameter
+        for kt, view in self._tau_views:
+            sop(kt, "jointForceVector", view)
+
+    def _set_tree_torques(self, tau: np.ndarray) -> None:
+        """Any ``nq`` torques into the trees (the held ``self._tau`` untouched: :meth:`state_rate`)."""
+        for kt, (a, b) in zip(self._kts, self._tree_ranges):
+            self._mbs.SetObjectParameter(kt, "jointForceVector", tau[a:b])
 
     def mass_matrix(self) -> np.ndarray:
         """Joint-space mass matrix ``M(q)`` of the arms at the current state (from Exudyn)."""

@@ -21,7 +21,7 @@ import numpy as np
 from robot_model.so3 import axis_rotation
 from robot_model.urdf import RobotModel
 
-__all__ = ["TreeData", "tree_data", "forward_kinematics", "contact_frames"]
+__all__ = ["TreeData", "tree_data", "tree_partition", "forward_kinematics", "contact_frames"]
 
 _AXES = {0: "X", 1: "Y", 2: "Z"}
 
@@ -82,6 +82,42 @@ def tree_data(robot: RobotModel) -> TreeData:
     cR = [aligns[c.parent].T @ c.R for c in robot.contacts]
     cp = [aligns[c.parent].T @ c.p for c in robot.contacts]
     return TreeData(types, parents, trans, offs, masses, coms, inertias, aligns, cR, cp)
+
+
+def tree_partition(robot: RobotModel) -> list[tuple[int, int]] | None:
+    """Joint ranges of the independent subtrees of the fixed root, or None if they interleave.
+
+    Every joint whose parent is the root (``parent == -1``) starts a subtree: it and all its
+    descendants.  Subtrees share no link, so their dynamics couple only through what is attached
+    to them (the object's contacts), and each can be its own ``ObjectKinematicTree``.  The plant
+    keeps the ODE2 coordinates in the robot's joint order, so a split needs every subtree's
+    joints to be one contiguous range of that order.
+
+    Parameters
+    ----------
+    robot : RobotModel
+
+    Returns
+    -------
+    list of (int, int) or None
+        ``[(start, stop), ...]`` in joint order, covering ``0 .. nq`` (one entry for a single
+        chain); None if the joints of some subtree are not contiguous in the joint order (e.g. a
+        URDF that lists the chains' joints interleaved).
+    """
+    roots: list[int] = []
+    for i, j in enumerate(robot.joints):
+        if j.parent >= i:
+            return None  # not topologically ordered (load_robot never does this)
+        roots.append(i if j.parent < 0 else roots[j.parent])
+    ranges: list[tuple[int, int]] = []
+    for i, r in enumerate(roots):
+        if r == i:  # a child of the root opens a new range
+            ranges.append((i, i + 1))
+        elif ranges and ranges[-1][0] == r and ranges[-1][1] == i:
+            ranges[-1] = (r, i + 1)
+        else:
+            return None  # a joint of an earlier subtree after another subtree began
+    return ranges
 
 
 def forward_kinematics(robot: RobotModel, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
