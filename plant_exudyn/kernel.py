@@ -145,9 +145,11 @@ class ContactKernel:
         self.checks = self._out[nx + 12:nx + 15]
         self._fn = lib.plant_kernel_eval
         self._args = tuple(a.ctypes.data for a in (self.x, self.v, self._ipar, self._dpar, self._out))
+        self._bound: tuple | None = None
+        self._bound_arrays: tuple = ()
 
     def evaluate(self, x: np.ndarray, v: np.ndarray) -> None:
-        """Copy the state in and run the kernel.
+        """Copy the state ``x``, ``v`` (any ODE2 vectors of the plant) in and run the kernel.
 
         The results are in :attr:`f`, :attr:`position`, :attr:`R` and :attr:`checks` until the
         next call.
@@ -155,3 +157,39 @@ class ContactKernel:
         np.copyto(self.x, x)
         np.copyto(self.v, v)
         self._fn(*self._args)
+
+    def bind(self, x: np.ndarray, v: np.ndarray) -> None:
+        """Let :meth:`evaluate_bound` read ``x`` and ``v`` in place, through prebuilt pointers.
+
+        For the plant's views of Exudyn's own state memory: evaluating on them needs no copy.
+        The kernel keeps references to ``x`` and ``v`` (their memory must stay where it is
+        until the next :meth:`bind`).
+
+        Parameters
+        ----------
+        x, v : numpy.ndarray
+            C-contiguous float64 vectors of the ODE2 size (coordinates and velocities).
+
+        Raises
+        ------
+        ValueError
+            if ``x`` or ``v`` has the wrong size, type or layout.
+        """
+        n = int(self._ipar[1])
+        for name, a in (("x", x), ("v", v)):
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == (n,) and a.flags.c_contiguous):
+                raise ValueError(f"bind: {name} must be a C-contiguous float64 vector of {n} entries")
+        self._bound_arrays = (x, v)
+        self._bound = (x.ctypes.data, v.ctypes.data, *self._args[2:])
+
+    def evaluate_bound(self) -> None:
+        """Run the kernel on the vectors of the last :meth:`bind` (no copies; results as :meth:`evaluate`).
+
+        Raises
+        ------
+        RuntimeError
+            if :meth:`bind` was never called.
+        """
+        if self._bound is None:
+            raise RuntimeError("ContactKernel.evaluate_bound: call bind(x, v) first")
+        self._fn(*self._bound)

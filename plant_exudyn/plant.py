@@ -47,6 +47,26 @@ from .tree import contact_frames, tree_data, tree_partition
 __all__ = ["Plant", "build_plant", "GRASPS"]
 
 
+class _ExudynVector:
+    """``__array_interface__`` of a vector in Exudyn's memory that also holds its owner.
+
+    ``np.asarray`` of it is a read-only view whose ``base`` is this holder, so the view keeps
+    the ``SystemContainer`` (and with it the memory) alive; ``GetODE2Coordinates(copy=False)``
+    alone gives a view without an owner.
+    """
+
+    def __init__(self, view: np.ndarray, owner: Any) -> None:
+        self.owner = owner
+        self.__array_interface__ = {"shape": view.shape, "typestr": "<f8", "data": (view.ctypes.data, True),
+                                    "strides": None, "version": 3}
+
+
+def _exudyn_view(view: np.ndarray, owner: Any) -> np.ndarray:
+    if view.dtype != np.float64 or not view.flags.c_contiguous:
+        raise PlantError(0.0, "Exudyn returned a state view that is not a contiguous float64 vector")
+    return np.asarray(_ExudynVector(view, owner))
+
+
 class Plant:
     """A built plant; create it with :func:`build_plant`.
 
@@ -277,6 +297,27 @@ class Plant:
             raise PlantError(0.0, f"solver initialization failed: {exc}") from exc
         if not ok:
             raise PlantError(0.0, f"solver initialization failed: {solver.GetErrorString()}")
+        self._refresh_state_views()
+
+    def _refresh_state_views(self) -> None:
+        """Views of Exudyn's current ODE2 coordinates and velocities (``self._xs``, ``self._vs``).
+
+        ``GetODE2Coordinates(copy=False)`` / ``GetODE2Coordinates_t(copy=False)`` view Exudyn's
+        own state memory, which ``SolveSteps``, ``SetSystemState`` and the ODE2 setters update in
+        place (``tests/plant_views_test.py``), so :meth:`step` reads the state without a copy.
+        Taken after every ``InitializeSolver`` (build, :meth:`_restart`); the same array objects
+        are kept while the memory does not move (it did not in any test), and the kernel is
+        bound to them.
+        """
+        sd = self._sd
+        x, v = sd.GetODE2Coordinates(copy=False), sd.GetODE2Coordinates_t(copy=False)
+        xs, vs = getattr(self, "_xs", None), getattr(self, "_vs", None)
+        if (xs is not None and xs.ctypes.data == x.ctypes.data and vs.ctypes.data == v.ctypes.data
+                and xs.shape == x.shape and vs.shape == v.shape):
+            return
+        self._xs, self._vs = _exudyn_view(x, self._SC), _exudyn_view(v, self._SC)
+        if getattr(self, "_kernel", None) is not None:
+            self._kernel.bind(self._xs, self._vs)
 
     def _init_buffers(self) -> None:
         """Preallocated buffers of the per-macro-step path (:meth:`step`, :meth:`measure_control`)."""
@@ -287,13 +328,13 @@ class Plant:
         # per tree: (object, view of the held torque self._tau); self._tau is only ever written in place
         self._tau_views = [(kt, self._tau[a:b]) for kt, (a, b) in zip(self._kts, self._tree_ranges)]
         self._h_set = None  # internal step size last set on the solver (None: set it at the next step)
-        self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
         self._kernel = self._make_kernel()
         if self._kernel is not None:
             self._f = self._kernel.f  # the kernel writes the wrenches here
+            self._kernel.bind(self._xs, self._vs)  # evaluates on Exudyn's state memory, no copies
         self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
                     "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
 
@@ -496,8 +537,9 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.nq,):
             raise ValueError(f"tau: need {self.nq} joint torques, got shape {tau.shape}")
-        # one reduction instead of an isfinite array; the exact test only if the sum is not finite
-        if not math.isfinite(float(tau.sum())) and not np.all(np.isfinite(tau)):
+        # one dot product (0.5 us, a numpy sum costs 1.3 us) instead of an isfinite array; the
+        # exact test only if it is not finite (also when it overflows for huge finite torques)
+        if not math.isfinite(tau.dot(tau)) and not np.all(np.isfinite(tau)):
             raise ValueError(f"tau: joint torques must be finite, got NaN/inf at index {np.flatnonzero(~np.isfinite(tau)).tolist()}")
         dt = float(dt)
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -505,7 +547,7 @@ class Plant:
         h = self.options.step_size
         nsub = max(1, int(math.ceil(dt / h - 1e-9)))
         hs = dt / nsub
-        mbs, solver, it, sd = self._mbs, self._solver, self._it, self._sd
+        mbs, solver, it = self._mbs, self._solver, self._it
         t0 = self._t
         self._n_steps += 1
         if self._tau_limit is not None and t0 >= self._sat_time - 1e-9:
@@ -525,7 +567,7 @@ class Plant:
                 w = dist(ts)
                 mbs.SetLoadParameter(self._load_f, "loadVector", w[:3])
                 mbs.SetLoadParameter(self._load_t, "loadVector", w[3:])
-            it.startTime = ts  # harmless for SolveSteps; keeps every solver variant on the plant's clock
+            # it.startTime is not set: SolveSteps does not read it (bitwise the same results without)
             it.currentTime = ts
             it.endTime = ts + span
             hi = span / ns
@@ -547,16 +589,15 @@ class Plant:
             self._clock = [t0, dt, 1]
         self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
-        # divergence checks, cheap: one state fetch; with the contact kernel (rigid object) the
-        # sums, max |v|, wrenches, object pose and contact distances come from one compiled call
-        x = sd.GetODE2Coordinates()
-        v = sd.GetODE2Coordinates_t()
-        self._xv = (self._version, x, v)  # measure_control reuses this fetch of the state
+        # divergence checks, cheap: on the views of Exudyn's state (no fetch); with the contact
+        # kernel (rigid object) the sums, max |v|, wrenches, object pose and contact distances
+        # come from one compiled call on those views
+        x, v = self._xs, self._vs
         kern = self._kernel
         if kern is not None:
-            kern.evaluate(x, v)
+            kern.evaluate_bound()
             self._f_version = self._version
-            dmax2, total, vmax = kern.checks
+            dmax2, total, vmax = kern.checks.tolist()  # Python floats: cheaper to unpack and compare
         else:
             total = float(x.sum()) + float(v.sum())
             vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
@@ -581,9 +622,8 @@ class Plant:
             self.sensors.update(self._true_channels(), dt)
 
     def _true_channels(self) -> dict[str, np.ndarray]:
-        x = self._mbs.systemData.GetODE2Coordinates()
-        v = self._mbs.systemData.GetODE2Coordinates_t()
-        return {"q": x[: self.nq], "qd": v[: self.nq], "f": self._contact_wrenches()}
+        """Views of the true ``q``, ``qd``, ``f`` (the sensor model copies what it keeps)."""
+        return {"q": self._xs[: self.nq], "qd": self._vs[: self.nq], "f": self._contact_wrenches()}
 
     def _contact_wrenches(self) -> np.ndarray:
         """Contact wrenches ON the object, world frame, into the preallocated buffer (cached per state).
@@ -595,12 +635,7 @@ class Plant:
         if self._f_version == self._version:
             return self._f
         if self._kernel is not None:
-            if self._xv[0] == self._version:
-                x, v = self._xv[1], self._xv[2]
-            else:
-                x = self._mbs.systemData.GetODE2Coordinates()
-                v = self._mbs.systemData.GetODE2Coordinates_t()
-            self._kernel.evaluate(x, v)  # into self._f
+            self._kernel.evaluate_bound()  # on the state views, into self._f
         elif self._has_object:
             mbs, OV = self._mbs, self._OV
             gmo, goo = mbs.GetMarkerOutput, mbs.GetObjectOutput
@@ -697,11 +732,7 @@ class Plant:
             the plant and overwritten by the next call: copy what you keep.
         """
         mbs, mc, n = self._mbs, self._mc, self.nq
-        if self._xv[0] == self._version:  # the state step() fetched for its checks
-            x, v = self._xv[1], self._xv[2]
-        else:
-            x = mbs.systemData.GetODE2Coordinates()
-            v = mbs.systemData.GetODE2Coordinates_t()
+        x, v = self._xs, self._vs  # views of Exudyn's current state
         f = self._contact_wrenches()
         if self.sensors.active:
             meas = self.sensors.apply({"q": x[:n], "qd": v[:n], "f": f})
@@ -751,6 +782,7 @@ class Plant:
             raise PlantError(self._t, f"solver restart failed: {exc}") from exc
         if not ok:
             raise PlantError(self._t, f"solver restart failed: {self._solver.GetErrorString()}")
+        self._refresh_state_views()
 
     def object_node_positions(self) -> np.ndarray:
         """World positions of the flexible object's beam nodes, first to last (``(n+1, 3)``).
