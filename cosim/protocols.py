@@ -79,10 +79,27 @@ class LeanPlant(Plant, Protocol):
     The master calls :meth:`measure_control` every macro step and :meth:`measure_extras` only at
     record instants; together they hold what :meth:`Plant.measure` returns.  A plant without
     them is measured with :meth:`Plant.measure` every step.
+
+    The arrays of :meth:`measure_control` are the plant's, with a fixed identity: every call
+    returns the same mapping holding the same array objects for the plant's lifetime, so a
+    caller (e.g. a compiled exchange) may take their addresses once.  If
+    :attr:`measurement_is_live`, :meth:`Plant.step` (and the plant's own state changes such as
+    :meth:`Plant.set_state`) keep them current and the caller need not call
+    :meth:`measure_control` after a step; otherwise each :meth:`measure_control` call fills them.
+    Callers never write into them.
     """
 
+    @property
+    def measurement_is_live(self) -> bool:
+        """True if ``step()`` keeps the :meth:`measure_control` arrays current by itself (fixed at construction)."""
+        ...
+
     def measure_control(self) -> Mapping[str, np.ndarray]:
-        """``q``, ``qd``, ``f``, ``object_position`` and ``object_R`` (buffers the next call overwrites)."""
+        """``q``, ``qd``, ``f``, ``object_position`` and ``object_R``: the same array objects at every call.
+
+        Live (:attr:`measurement_is_live`): views the plant keeps current; else buffers that
+        this call fills with the current values.
+        """
         ...
 
     def measure_extras(self) -> Mapping[str, np.ndarray]:

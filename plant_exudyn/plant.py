@@ -61,6 +61,12 @@ class _ExudynVector:
                                     "strides": None, "version": 3}
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
 def _exudyn_view(view: np.ndarray, owner: Any) -> np.ndarray:
     if view.dtype != np.float64 or not view.flags.c_contiguous:
         raise PlantError(0.0, "Exudyn returned a state view that is not a contiguous float64 vector")
@@ -315,6 +321,9 @@ class Plant:
         if (xs is not None and xs.ctypes.data == x.ctypes.data and vs.ctypes.data == v.ctypes.data
                 and xs.shape == x.shape and vs.shape == v.shape):
             return
+        if getattr(self, "_live", False):  # measure_control handed out views of the old memory
+            raise PlantError(self._t, "Exudyn moved its state vectors when the solver was re-initialized: the live "
+                                      "measurement arrays of measure_control() would go stale")
         self._xs, self._vs = _exudyn_view(x, self._SC), _exudyn_view(v, self._SC)
         if getattr(self, "_kernel", None) is not None:
             self._kernel.bind(self._xs, self._vs)
@@ -331,12 +340,19 @@ class Plant:
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
-        self._kernel = self._make_kernel()
-        if self._kernel is not None:
-            self._f = self._kernel.f  # the kernel writes the wrenches here
-            self._kernel.bind(self._xs, self._vs)  # evaluates on Exudyn's state memory, no copies
-        self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
-                    "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
+        self._kernel = k = self._make_kernel()
+        if k is not None:
+            self._f = k.f  # the kernel writes the wrenches here
+            k.bind(self._xs, self._vs)  # evaluates on Exudyn's state memory, no copies
+        # live measurement (see measure_control): the true values with nothing to apply, and a
+        # kernel that step() runs on every new state
+        self._live = k is not None and not self.sensors.active and not self.sensors.dropouts
+        if self._live:
+            self._mc = {"q": self._xs[:nq], "qd": self._vs[:nq], "f": _read_only(k.f),
+                        "object_position": _read_only(k.position), "object_R": _read_only(k.R)}
+        else:
+            self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
+                        "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
 
     # ------------------------------------------------------------------ faults
     def _init_faults(self, faults: list[dict[str, Any]]) -> None:
@@ -491,6 +507,8 @@ class Plant:
         if self._kernel is not None:
             self._kernel.params[i] = new
         self._version += 1  # the cached wrenches are stale
+        if self._live:
+            self._contact_wrenches()  # the live measurement shows the new parameters at once
 
     def _contact_parameters(self, i: int) -> list[float]:
         """``[k, d, kr, dr]`` of contact ``i`` as the connector holds them."""
@@ -717,21 +735,46 @@ class Plant:
                     contact_deflection=dx, contact_velocity=dv)
         return meas
 
+    @property
+    def measurement_is_live(self) -> bool:
+        """Whether :meth:`step` keeps the arrays of :meth:`measure_control` current by itself.
+
+        Fixed at construction: True for the rigid object (the contact kernel) without a sensor
+        model (``noise``, ``bias``, ``filter_time_constant``) and without sensor dropouts; then
+        ``measure_control()`` returns read-only views of Exudyn's state (``q``, ``qd``) and of
+        the kernel's output (``f``, ``object_position``, ``object_R``), which :meth:`step`,
+        :meth:`set_state` and :meth:`set_contact_parameters` keep current, so a caller that
+        holds them need not call ``measure_control()`` after each step.  False otherwise
+        (flexible object, arms alone, sensor model, dropouts): ``measure_control()`` fills the
+        arrays when it is called.
+        """
+        return self._live
+
     def measure_control(self) -> dict[str, np.ndarray]:
         """The per-macro-step measurement: what the controller needs and the master's checks.
 
-        The lean counterpart of :meth:`measure` for the co-simulation hot loop: one fetch of the
-        state vectors, the contact wrenches from the connectors' outputs, two node outputs for
-        the object pose, no recorded extras.
+        The lean counterpart of :meth:`measure` for the co-simulation hot loop: no state fetch
+        (views of Exudyn's state), the contact wrenches and the object pose from the contact
+        kernel (rigid object; else the connectors' and the node's outputs), no recorded extras.
 
         Returns
         -------
         dict
             ``q``, ``qd``, ``f`` (sensor model applied), ``object_position`` and ``object_R``,
-            with the values and conventions of :meth:`measure`.  The arrays are buffers owned by
-            the plant and overwritten by the next call: copy what you keep.
+            with the values and conventions of :meth:`measure`.  Contract: every call returns
+            the SAME dict and the SAME array objects, for the plant's lifetime (a compiled
+            caller may keep their addresses).  If :attr:`measurement_is_live`, they are
+            read-only views that :meth:`step` keeps current (calling this method again is
+            allowed and cheap, never needed); otherwise they are plant-owned buffers filled by
+            each call (the values of the state at that call).  Either way they change with the
+            plant: copy what you keep, and do not write into them.
         """
-        mbs, mc, n = self._mbs, self._mc, self.nq
+        mc = self._mc
+        if self._live:
+            if self._f_version != self._version:  # not after a step (it ran the kernel); e.g. a test's state change
+                self._contact_wrenches()
+            return mc
+        mbs, n = self._mbs, self.nq
         x, v = self._xs, self._vs  # views of Exudyn's current state
         f = self._contact_wrenches()
         if self.sensors.active:
@@ -834,6 +877,8 @@ class Plant:
             self._set_fault_state(state["faults"])
         if self.options.solver == "generalized_alpha":
             self._restart()
+        if self._live:
+            self._contact_wrenches()  # the kernel's outputs (live measurement) for the restored state
 
     # ------------------------------------------------------------------ helpers for tests/benchmarks
     @property
