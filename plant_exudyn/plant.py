@@ -860,7 +860,9 @@ class Plant:
         except (KeyError, TypeError) as exc:
             raise ValueError("state: not a plant state from Plant.get_state()") from exc
         cur = self._mbs.systemData.GetSystemState()
-        if nq != self.nq or len(sysst) != len(cur) or any(len(a) != len(b) for a, b in zip(sysst, cur)):
+        tau = np.asarray(tau, dtype=float)
+        if (nq != self.nq or tau.shape != (self.nq,) or len(sysst) != len(cur)
+                or any(len(a) != len(b) for a, b in zip(sysst, cur))):
             raise ValueError("state: sizes do not match this plant (was it saved from a different plant?)")
         self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
         self._version += 1
@@ -868,9 +870,6 @@ class Plant:
         self._t = t
         clock = state.get("clock")
         self._clock = list(clock) if clock is not None and len(clock) == 3 else [t, None, 0]
-        tau = np.asarray(tau, dtype=float)
-        if tau.shape != (self.nq,):
-            raise ValueError(f"state: 'tau' needs {self.nq} entries, got shape {tau.shape}")
         self._hold_torques(tau)
         self.sensors.set_state(state["sensors"])
         if "faults" in state:
