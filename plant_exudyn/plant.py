@@ -2,10 +2,15 @@
 
 Model
 -----
-* Arms/fingers: one ``ObjectKinematicTree`` on a ``NodeGenericODE2`` with the robot's ``nq``
-  minimal coordinates, built from :func:`robot_model.urdf.load_robot`.  Inputs are the joint
-  torques (``jointForceVector``, held over a macro step); viscous joint friction and an optional PD
-  hold about ``q0`` use the tree's built-in ``jointDControlVector`` / ``jointPControlVector``.
+* Arms/fingers: one ``ObjectKinematicTree`` on its own ``NodeGenericODE2`` per independent
+  subtree of the fixed root (each arm, each finger; :func:`plant_exudyn.tree.tree_partition`),
+  built from :func:`robot_model.urdf.load_robot`; the ODE2 coordinates are the robot's ``nq``
+  joint angles in joint order, then the object's.  One tree for all joints if the URDF's joint
+  order interleaves the subtrees, or with the option ``split_trees=False`` (the same physics;
+  ``docs/plant.md``, "Model structure", says why the split is cheaper).  Inputs are the joint
+  torques (``jointForceVector`` of each tree, its slice of ``tau``, held over a macro step);
+  viscous joint friction and an optional PD hold about ``q0`` use the trees' built-in
+  ``jointDControlVector`` / ``jointPControlVector``.
 * Object: a rigid body (rotation-vector Lie-group node, frame = object frame, COM at its origin)
   or, for the two-hand grasp, a flexible beam (:mod:`plant_exudyn.flexible`); ``"none"`` builds
   the arms alone.
@@ -38,9 +43,35 @@ from .flexible import add_beam
 from .options import PlantOptions, parse_options
 from .sensors import SensorModel
 from .stability import AUTO_HLAMBDA, BASE_STEP, RK4_LIMIT, max_eigenvalue
-from .tree import contact_frames, tree_data
+from .tree import contact_frames, tree_data, tree_partition
 
 __all__ = ["Plant", "build_plant", "GRASPS"]
+
+
+class _ExudynVector:
+    """``__array_interface__`` of a vector in Exudyn's memory that also holds its owner.
+
+    ``np.asarray`` of it is a read-only view whose ``base`` is this holder, so the view keeps
+    the ``SystemContainer`` (and with it the memory) alive; ``GetODE2Coordinates(copy=False)``
+    alone gives a view without an owner.
+    """
+
+    def __init__(self, view: np.ndarray, owner: Any) -> None:
+        self.owner = owner
+        self.__array_interface__ = {"shape": view.shape, "typestr": "<f8", "data": (view.ctypes.data, True),
+                                    "strides": None, "version": 3}
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+def _exudyn_view(view: np.ndarray, owner: Any) -> np.ndarray:
+    if view.dtype != np.float64 or not view.flags.c_contiguous:
+        raise PlantError(0.0, "Exudyn returned a state view that is not a contiguous float64 vector")
+    return np.asarray(_ExudynVector(view, owner))
 
 
 class Plant:
@@ -98,16 +129,35 @@ class Plant:
         mbs = self._mbs = self._SC.AddSystem()
         td = tree_data(rob)
         self._td = td
-        self._node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=list(o.q0),
-                                                 initialCoordinates_t=list(o.qd0), numberOfODE2Coordinates=n))
+        # One ObjectKinematicTree per independent subtree of the fixed root (each arm / finger):
+        # every evaluation of a MarkerKinematicTreeRigid (each contact, several times per RK4
+        # stage) recomputes the transforms of ALL links of its tree, so per-chain trees make a
+        # contact cost its own chain only (docs/plant.md, "Model structure").  The ODE2
+        # coordinates must stay q in joint order (x[:nq] is q: kernel, measurements, analysis),
+        # so a split needs each subtree's joints contiguous in the joint order; if the URDF
+        # interleaves them (tree_partition gives None) the plant keeps one tree for all joints.
+        parts = tree_partition(rob) if o.split_trees else None
+        self._tree_ranges: list[tuple[int, int]] = parts if parts else [(0, n)]
         kp, kd = o.joint_pd if o.joint_pd is not None else (0.0, 0.0)
-        self._kt = mbs.AddObject(ObjectKinematicTree(
-            nodeNumber=self._node, jointTypes=td.joint_types, linkParents=td.parents,
-            jointTransformations=exu.Matrix3DList(td.transformations), jointOffsets=exu.Vector3DList(td.offsets),
-            linkInertiasCOM=exu.Matrix3DList(td.inertias), linkCOMs=exu.Vector3DList(td.coms),
-            linkMasses=td.masses, gravity=list(o.gravity), jointForceVector=[0.0] * n,
-            jointPControlVector=[kp] * n, jointDControlVector=list(o.joint_friction + kd),
-            jointPositionOffsetVector=list(o.q0), jointVelocityOffsetVector=[0.0] * n))
+        dctl = o.joint_friction + kd
+        self._tree_nodes: list[int] = []
+        self._kts: list[int] = []
+        self._link_of: list[tuple[int, int]] = [(-1, -1)] * n  # joint -> (tree object, link index in it)
+        for a, b in self._tree_ranges:
+            m = b - a
+            node = mbs.AddNode(NodeGenericODE2(referenceCoordinates=[0.0] * m, initialCoordinates=list(o.q0[a:b]),
+                                               initialCoordinates_t=list(o.qd0[a:b]), numberOfODE2Coordinates=m))
+            kt = mbs.AddObject(ObjectKinematicTree(
+                nodeNumber=node, jointTypes=td.joint_types[a:b], linkParents=[pa - a if pa >= 0 else -1 for pa in td.parents[a:b]],
+                jointTransformations=exu.Matrix3DList(td.transformations[a:b]), jointOffsets=exu.Vector3DList(td.offsets[a:b]),
+                linkInertiasCOM=exu.Matrix3DList(td.inertias[a:b]), linkCOMs=exu.Vector3DList(td.coms[a:b]),
+                linkMasses=td.masses[a:b], gravity=list(o.gravity), jointForceVector=[0.0] * m,
+                jointPControlVector=[kp] * m, jointDControlVector=list(dctl[a:b]),
+                jointPositionOffsetVector=list(o.q0[a:b]), jointVelocityOffsetVector=[0.0] * m))
+            self._tree_nodes.append(node)
+            self._kts.append(kt)
+            for i in range(a, b):
+                self._link_of[i] = (kt, i - a)
 
         frames = contact_frames(rob, o.q0)
         self._contacts: list[tuple[int, int, int]] = []  # (connector, marker on robot, marker on object)
@@ -176,8 +226,8 @@ class Plant:
                     self._add_rigid_contact(ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper)
                 else:
                     m1 = mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=list(HT1[:3, 3])))
-                    con = rob.contacts[ic]
-                    m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._kt, linkNumber=con.parent,
+                    kt, link = self._link_of[rob.contacts[ic].parent]
+                    m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=kt, linkNumber=link,
                                                                 localPosition=list(td.contact_p[ic])))
                     cs = mbs.AddObject(CartesianSpringDamper(markerNumbers=[m0, m1], stiffness=[k] * 3, damping=[d] * 3))
                     self._contacts.append((cs, m0, m1))
@@ -187,11 +237,11 @@ class Plant:
 
     def _add_rigid_contact(self, ic, m1, k, d, kr, dr, MarkerKinematicTreeRigid, RigidBodySpringDamper) -> None:
         mbs, td = self._mbs, self._td
-        con = self.robot.contacts[ic]
+        kt, link = self._link_of[self.robot.contacts[ic].parent]
         HT0 = np.eye(4)
         HT0[:3, :3] = td.contact_R[ic]
         HT0[:3, 3] = td.contact_p[ic]
-        m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=self._kt, linkNumber=con.parent, localHT=HT0))
+        m0 = mbs.AddMarker(MarkerKinematicTreeRigid(objectNumber=kt, linkNumber=link, localHT=HT0))
         cs = mbs.AddObject(RigidBodySpringDamper(markerNumbers=[m0, m1], stiffness=np.diag([k] * 3 + [kr] * 3),
                                                  damping=np.diag([d] * 3 + [dr] * 3)))
         self._contacts.append((cs, m0, m1))
@@ -254,6 +304,30 @@ class Plant:
             raise PlantError(0.0, f"solver initialization failed: {exc}") from exc
         if not ok:
             raise PlantError(0.0, f"solver initialization failed: {solver.GetErrorString()}")
+        self._refresh_state_views()
+
+    def _refresh_state_views(self) -> None:
+        """Views of Exudyn's current ODE2 coordinates and velocities (``self._xs``, ``self._vs``).
+
+        ``GetODE2Coordinates(copy=False)`` / ``GetODE2Coordinates_t(copy=False)`` view Exudyn's
+        own state memory, which ``SolveSteps``, ``SetSystemState`` and the ODE2 setters update in
+        place (``tests/plant_views_test.py``), so :meth:`step` reads the state without a copy.
+        Taken after every ``InitializeSolver`` (build, :meth:`_restart`); the same array objects
+        are kept while the memory does not move (it did not in any test), and the kernel is
+        bound to them.
+        """
+        sd = self._sd
+        x, v = sd.GetODE2Coordinates(copy=False), sd.GetODE2Coordinates_t(copy=False)
+        xs, vs = getattr(self, "_xs", None), getattr(self, "_vs", None)
+        if (xs is not None and xs.ctypes.data == x.ctypes.data and vs.ctypes.data == v.ctypes.data
+                and xs.shape == x.shape and vs.shape == v.shape):
+            return
+        if getattr(self, "_live", False):  # measure_control handed out views of the old memory
+            raise PlantError(self._t, "Exudyn moved its state vectors when the solver was re-initialized: the live "
+                                      "measurement arrays of measure_control() would go stale")
+        self._xs, self._vs = _exudyn_view(x, self._SC), _exudyn_view(v, self._SC)
+        if getattr(self, "_kernel", None) is not None:
+            self._kernel.bind(self._xs, self._vs)
 
     def _init_buffers(self) -> None:
         """Preallocated buffers of the per-macro-step path (:meth:`step`, :meth:`measure_control`)."""
@@ -261,16 +335,25 @@ class Plant:
         self._f = np.zeros(nx)  # contact wrenches ON the object, world frame (see _contact_wrenches)
         self._f_version = -1
         self._d3 = np.zeros(3)  # scratch of the deflection check
+        # per tree: (object, view of the held torque self._tau); self._tau is only ever written in place
+        self._tau_views = [(kt, self._tau[a:b]) for kt, (a, b) in zip(self._kts, self._tree_ranges)]
         self._h_set = None  # internal step size last set on the solver (None: set it at the next step)
-        self._xv: tuple = (-1, None, None)  # (state version, ODE2 coordinates, their rates)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
-        self._kernel = self._make_kernel()
-        if self._kernel is not None:
-            self._f = self._kernel.f  # the kernel writes the wrenches here
-        self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
-                    "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
+        self._kernel = k = self._make_kernel()
+        if k is not None:
+            self._f = k.f  # the kernel writes the wrenches here
+            k.bind(self._xs, self._vs)  # evaluates on Exudyn's state memory, no copies
+        # live measurement (see measure_control): the true values with nothing to apply, and a
+        # kernel that step() runs on every new state
+        self._live = k is not None and not self.sensors.active and not self.sensors.dropouts
+        if self._live:
+            self._mc = {"q": self._xs[:nq], "qd": self._vs[:nq], "f": _read_only(k.f),
+                        "object_position": _read_only(k.position), "object_R": _read_only(k.R)}
+        else:
+            self._mc = {"q": np.zeros(nq), "qd": np.zeros(nq), "f": np.zeros(nx),
+                        "object_position": np.full(3, np.nan), "object_R": np.full((3, 3), np.nan)}
 
     # ------------------------------------------------------------------ faults
     def _init_faults(self, faults: list[dict[str, Any]]) -> None:
@@ -374,7 +457,7 @@ class Plant:
         from .kernel import ContactKernel
 
         mbs, sd = self._mbs, self._mbs.systemData
-        tree_idx = np.asarray(sd.GetNodeLTGODE2(self._node), dtype=int)
+        tree_idx = np.concatenate([np.asarray(sd.GetNodeLTGODE2(nd), dtype=int) for nd in self._tree_nodes])
         obj_idx = np.asarray(sd.GetNodeLTGODE2(self._obj_node), dtype=int)
         if not (np.array_equal(tree_idx, np.arange(self.nq)) and np.array_equal(obj_idx, obj_idx[0] + np.arange(6))):
             raise PlantError(0.0, "contact kernel: unexpected ODE2 layout (tree not first or object node not contiguous)")
@@ -425,6 +508,8 @@ class Plant:
         if self._kernel is not None:
             self._kernel.params[i] = new
         self._version += 1  # the cached wrenches are stale
+        if self._live:
+            self._contact_wrenches()  # the live measurement shows the new parameters at once
 
     def _contact_parameters(self, i: int) -> list[float]:
         """``[k, d, kr, dr]`` of contact ``i`` as the connector holds them."""
@@ -476,8 +561,9 @@ class Plant:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.nq,):
             raise ValueError(f"tau: need {self.nq} joint torques, got shape {tau.shape}")
-        # one reduction instead of an isfinite array; the exact test only if the sum is not finite
-        if not math.isfinite(float(tau.sum())) and not np.all(np.isfinite(tau)):
+        # one dot product (0.5 us, a numpy sum costs 1.3 us) instead of an isfinite array; the
+        # exact test only if it is not finite (also when it overflows for huge finite torques)
+        if not math.isfinite(tau.dot(tau)) and not np.all(np.isfinite(tau)):
             raise ValueError(f"tau: joint torques must be finite, got NaN/inf at index {np.flatnonzero(~np.isfinite(tau)).tolist()}")
         dt = float(dt)
         if not (dt > 0.0 and math.isfinite(dt)):
@@ -485,15 +571,14 @@ class Plant:
         h = self.options.step_size
         nsub = max(1, int(math.ceil(dt / h - 1e-9)))
         hs = dt / nsub
-        mbs, solver, it, sd = self._mbs, self._solver, self._it, self._sd
+        mbs, solver, it = self._mbs, self._solver, self._it
         t0 = self._t
         self._n_steps += 1
         if self._tau_limit is not None and t0 >= self._sat_time - 1e-9:
             tau = self._saturate(tau, t0)
         breaks = bool(self._pending) and self._pending[0]["time"] < t0 + dt - 1e-9
         # set every step: cheaper than comparing first (tau changes every macro step in a co-simulation)
-        mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
-        self._tau[:] = tau
+        self._hold_torques(tau)
         dist = self.options.disturbance if self._has_object else None
         self._version += 1
         # without a disturbance or a contact break inside the step the solver runs the nsub
@@ -506,7 +591,7 @@ class Plant:
                 w = dist(ts)
                 mbs.SetLoadParameter(self._load_f, "loadVector", w[:3])
                 mbs.SetLoadParameter(self._load_t, "loadVector", w[3:])
-            it.startTime = ts  # harmless for SolveSteps; keeps every solver variant on the plant's clock
+            # it.startTime is not set: SolveSteps does not read it (bitwise the same results without)
             it.currentTime = ts
             it.endTime = ts + span
             hi = span / ns
@@ -528,16 +613,15 @@ class Plant:
             self._clock = [t0, dt, 1]
         self._t = self._clock[0] + self._clock[2] * dt
         self._version += 1
-        # divergence checks, cheap: one state fetch; with the contact kernel (rigid object) the
-        # sums, max |v|, wrenches, object pose and contact distances come from one compiled call
-        x = sd.GetODE2Coordinates()
-        v = sd.GetODE2Coordinates_t()
-        self._xv = (self._version, x, v)  # measure_control reuses this fetch of the state
+        # divergence checks, cheap: on the views of Exudyn's state (no fetch); with the contact
+        # kernel (rigid object) the sums, max |v|, wrenches, object pose and contact distances
+        # come from one compiled call on those views
+        x, v = self._xs, self._vs
         kern = self._kernel
         if kern is not None:
-            kern.evaluate(x, v)
+            kern.evaluate_bound()
             self._f_version = self._version
-            dmax2, total, vmax = kern.checks
+            dmax2, total, vmax = kern.checks.tolist()  # Python floats: cheaper to unpack and compare
         else:
             total = float(x.sum()) + float(v.sum())
             vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
@@ -562,9 +646,8 @@ class Plant:
             self.sensors.update(self._true_channels(), dt)
 
     def _true_channels(self) -> dict[str, np.ndarray]:
-        x = self._mbs.systemData.GetODE2Coordinates()
-        v = self._mbs.systemData.GetODE2Coordinates_t()
-        return {"q": x[: self.nq], "qd": v[: self.nq], "f": self._contact_wrenches()}
+        """Views of the true ``q``, ``qd``, ``f`` (the sensor model copies what it keeps)."""
+        return {"q": self._xs[: self.nq], "qd": self._vs[: self.nq], "f": self._contact_wrenches()}
 
     def _contact_wrenches(self) -> np.ndarray:
         """Contact wrenches ON the object, world frame, into the preallocated buffer (cached per state).
@@ -576,12 +659,7 @@ class Plant:
         if self._f_version == self._version:
             return self._f
         if self._kernel is not None:
-            if self._xv[0] == self._version:
-                x, v = self._xv[1], self._xv[2]
-            else:
-                x = self._mbs.systemData.GetODE2Coordinates()
-                v = self._mbs.systemData.GetODE2Coordinates_t()
-            self._kernel.evaluate(x, v)  # into self._f
+            self._kernel.evaluate_bound()  # on the state views, into self._f
         elif self._has_object:
             mbs, OV = self._mbs, self._OV
             gmo, goo = mbs.GetMarkerOutput, mbs.GetObjectOutput
@@ -663,26 +741,47 @@ class Plant:
                     contact_deflection=dx, contact_velocity=dv)
         return meas
 
+    @property
+    def measurement_is_live(self) -> bool:
+        """Whether :meth:`step` keeps the arrays of :meth:`measure_control` current by itself.
+
+        Fixed at construction: True for the rigid object (the contact kernel) without a sensor
+        model (``noise``, ``bias``, ``filter_time_constant``) and without sensor dropouts; then
+        ``measure_control()`` returns read-only views of Exudyn's state (``q``, ``qd``) and of
+        the kernel's output (``f``, ``object_position``, ``object_R``), which :meth:`step`,
+        :meth:`set_state` and :meth:`set_contact_parameters` keep current, so a caller that
+        holds them need not call ``measure_control()`` after each step.  False otherwise
+        (flexible object, arms alone, sensor model, dropouts): ``measure_control()`` fills the
+        arrays when it is called.
+        """
+        return self._live
+
     def measure_control(self) -> dict[str, np.ndarray]:
         """The per-macro-step measurement: what the controller needs and the master's checks.
 
-        The lean counterpart of :meth:`measure` for the co-simulation hot loop: one fetch of the
-        state vectors, the contact wrenches from the connectors' outputs, two node outputs for
-        the object pose, no recorded extras.
+        The lean counterpart of :meth:`measure` for the co-simulation hot loop: no state fetch
+        (views of Exudyn's state), the contact wrenches and the object pose from the contact
+        kernel (rigid object; else the connectors' and the node's outputs), no recorded extras.
 
         Returns
         -------
         dict
             ``q``, ``qd``, ``f`` (sensor model applied), ``object_position`` and ``object_R``,
-            with the values and conventions of :meth:`measure`.  The arrays are buffers owned by
-            the plant and overwritten by the next call: copy what you keep.
+            with the values and conventions of :meth:`measure`.  Contract: every call returns
+            the SAME dict and the SAME array objects, for the plant's lifetime (a compiled
+            caller may keep their addresses).  If :attr:`measurement_is_live`, they are
+            read-only views that :meth:`step` keeps current (calling this method again is
+            allowed and cheap, never needed); otherwise they are plant-owned buffers filled by
+            each call (the values of the state at that call).  Either way they change with the
+            plant: copy what you keep, and do not write into them.
         """
-        mbs, mc, n = self._mbs, self._mc, self.nq
-        if self._xv[0] == self._version:  # the state step() fetched for its checks
-            x, v = self._xv[1], self._xv[2]
-        else:
-            x = mbs.systemData.GetODE2Coordinates()
-            v = mbs.systemData.GetODE2Coordinates_t()
+        mc = self._mc
+        if self._live:
+            if self._f_version != self._version:  # not after a step (it ran the kernel); e.g. a test's state change
+                self._contact_wrenches()
+            return mc
+        mbs, n = self._mbs, self.nq
+        x, v = self._xs, self._vs  # views of Exudyn's current state
         f = self._contact_wrenches()
         if self.sensors.active:
             meas = self.sensors.apply({"q": x[:n], "qd": v[:n], "f": f})
@@ -732,6 +831,7 @@ class Plant:
             raise PlantError(self._t, f"solver restart failed: {exc}") from exc
         if not ok:
             raise PlantError(self._t, f"solver restart failed: {self._solver.GetErrorString()}")
+        self._refresh_state_views()
 
     def object_node_positions(self) -> np.ndarray:
         """World positions of the flexible object's beam nodes, first to last (``(n+1, 3)``).
@@ -766,7 +866,9 @@ class Plant:
         except (KeyError, TypeError) as exc:
             raise ValueError("state: not a plant state from Plant.get_state()") from exc
         cur = self._mbs.systemData.GetSystemState()
-        if nq != self.nq or len(sysst) != len(cur) or any(len(a) != len(b) for a, b in zip(sysst, cur)):
+        tau = np.asarray(tau, dtype=float)
+        if (nq != self.nq or tau.shape != (self.nq,) or len(sysst) != len(cur)
+                or any(len(a) != len(b) for a, b in zip(sysst, cur))):
             raise ValueError("state: sizes do not match this plant (was it saved from a different plant?)")
         self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
         self._version += 1
@@ -774,13 +876,14 @@ class Plant:
         self._t = t
         clock = state.get("clock")
         self._clock = list(clock) if clock is not None and len(clock) == 3 else [t, None, 0]
-        self._tau = np.array(tau, dtype=float)
-        self._mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
+        self._hold_torques(tau)
         self.sensors.set_state(state["sensors"])
         if "faults" in state:
             self._set_fault_state(state["faults"])
         if self.options.solver == "generalized_alpha":
             self._restart()
+        if self._live:
+            self._contact_wrenches()  # the kernel's outputs (live measurement) for the restored state
 
     # ------------------------------------------------------------------ helpers for tests/benchmarks
     @property
@@ -844,13 +947,13 @@ class Plant:
         try:
             sd.SetODE2Coordinates(x[:n])
             sd.SetODE2Coordinates_t(x[n:])
-            mbs.SetObjectParameter(self._kt, "jointForceVector", tau)
+            self._set_tree_torques(tau)
             M = self._system_mass_matrix()
             s.ComputeODE2RHS(mbs)
             r = np.array(s.GetSystemResidual(), dtype=float)[:n]
         finally:
             sd.SetSystemState(saved)
-            mbs.SetObjectParameter(self._kt, "jointForceVector", self._tau)
+            self._set_tree_torques(self._tau)
             if self.options.solver == "generalized_alpha":
                 self._restart()
         c, v = x[:n], x[n:]
@@ -865,9 +968,57 @@ class Plant:
         return self._sims
 
     @property
-    def tree_object(self) -> int:
-        """Exudyn object number of the arms' ``ObjectKinematicTree`` (its ``jointForceVector`` is ``tau``)."""
-        return int(self._kt)
+    def tree_objects(self) -> tuple[int, ...]:
+        """Exudyn object numbers of the ``ObjectKinematicTree`` objects, in joint order.
+
+        One per independent subtree of the fixed root (or one for all joints, see the module
+        docstring); tree ``i`` carries the joints ``tree_joint_ranges[i]``.  Set torques with
+        :meth:`apply_joint_torques`, not on the objects.
+        """
+        return tuple(int(kt) for kt in self._kts)
+
+    @property
+    def tree_joint_ranges(self) -> tuple[tuple[int, int], ...]:
+        """``(start, stop)`` joint index range of each tree of :attr:`tree_objects` (they cover ``0 .. nq``)."""
+        return tuple(self._tree_ranges)
+
+    def apply_joint_torques(self, tau: np.ndarray) -> None:
+        """Hold the joint torques ``tau`` in the kinematic trees from now on, without stepping.
+
+        What :meth:`step` does before it integrates (each tree's ``jointForceVector`` gets its
+        slice of ``tau``), for a replay that drives ``solver.SolveSteps`` directly, as
+        ``cosim bench`` does; :meth:`step` sets its own ``tau`` again.  No fault is applied here
+        (a ``torque_saturation`` clips in :meth:`step` only).  The torque becomes the held
+        torque of :meth:`get_state`.
+
+        Parameters
+        ----------
+        tau : array_like
+            ``nq`` finite joint torques (N m, or N for prismatic joints), joint order.
+
+        Raises
+        ------
+        ValueError
+            if ``tau`` does not have ``nq`` finite entries.
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nq,):
+            raise ValueError(f"tau: need {self.nq} joint torques, got shape {tau.shape}")
+        if not math.isfinite(float(tau.sum())) and not np.all(np.isfinite(tau)):
+            raise ValueError("tau: joint torques must be finite")
+        self._hold_torques(tau)
+
+    def _hold_torques(self, tau: np.ndarray) -> None:
+        """``self._tau[:] = tau`` and into every tree's ``jointForceVector`` (views of ``self._tau``)."""
+        self._tau[:] = tau
+        sop = self._mbs.SetObjectParameter
+        for kt, view in self._tau_views:
+            sop(kt, "jointForceVector", view)
+
+    def _set_tree_torques(self, tau: np.ndarray) -> None:
+        """Any ``nq`` torques into the trees (the held ``self._tau`` untouched: :meth:`state_rate`)."""
+        for kt, (a, b) in zip(self._kts, self._tree_ranges):
+            self._mbs.SetObjectParameter(kt, "jointForceVector", tau[a:b])
 
     def mass_matrix(self) -> np.ndarray:
         """Joint-space mass matrix ``M(q)`` of the arms at the current state (from Exudyn)."""
