@@ -12,15 +12,53 @@ import ctypes
 import re
 import shutil
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
-__all__ = ["FMUError", "ControllerFMU"]
+__all__ = ["FMUError", "ControllerFMU", "RawExchange"]
 
 
 class FMUError(RuntimeError):
     """An FMI call returned an error status (or the FMU does not fit the connection table)."""
+
+
+class RawExchange(NamedTuple):
+    """The bound exchange of a :class:`ControllerFMU` as raw addresses (:meth:`ControllerFMU.raw_exchange`).
+
+    Attributes
+    ----------
+    fmi_version : int
+        2 or 3: which prototypes the functions have.
+    component : int
+        The ``fmi2Component`` / ``fmi3Instance``.
+    set_fn, step_fn, get_fn : int
+        ``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal`` (FMI 3: ``fmi3SetFloat64``,
+        ``fmi3DoStep``, ``fmi3GetFloat64``) as the wrapper calls them.
+    in_vr, n_in_vr, out_vr, n_out_vr : int
+        The value-reference arrays (32-bit unsigned) of the packed inputs and outputs and their lengths.
+    in_buf, out_buf : numpy.ndarray
+        The bound input and output buffers (float64, C-contiguous).
+    event, terminate, early_return, last_time : int
+        FMI 3: the buffers of ``fmi3DoStep``'s ``eventHandlingNeeded``, ``terminateSimulation``,
+        ``earlyReturn`` (``fmi3Boolean``) and ``lastSuccessfulTime`` (``fmi3Float64``); 0 for FMI 2.
+    """
+
+    fmi_version: int
+    component: int
+    set_fn: int
+    step_fn: int
+    get_fn: int
+    in_vr: int
+    n_in_vr: int
+    out_vr: int
+    n_out_vr: int
+    in_buf: np.ndarray
+    out_buf: np.ndarray
+    event: int
+    terminate: int
+    early_return: int
+    last_time: int
 
 
 _ELEM = re.compile(r"^(?P<base>[A-Za-z_][A-Za-z_0-9]*)(\[(?P<idx>[0-9, ]+)\])?$")
@@ -222,23 +260,100 @@ class ControllerFMU:
                           ctypes.byref(self._last))
             self._no_set = fmi3Boolean(True)
 
-    def _status_error(self, call: str, status: int) -> FMUError:
+    def raw_exchange(self) -> RawExchange:
+        """The raw addresses of the bound exchange, for a compiled caller (:mod:`cosim.exchange`).
+
+        The functions are those :meth:`set_inputs`, :meth:`do_step` and :meth:`get_outputs`
+        call, the buffers those they pass, so a C caller does exactly what these methods do.  The
+        addresses stay valid while this object is alive and bound (a later :meth:`bind` replaces
+        them); the caller reports a failed call through :meth:`status_error` and
+        :meth:`terminate_error`, which give the methods' own exceptions.
+
+        Returns
+        -------
+        RawExchange
+            Addresses of the component, the three C functions, the value-reference arrays, the
+            bound input and output buffers and (FMI 3) the doStep flag buffers, with the counts.
+
+        Raises
+        ------
+        FMUError
+            If :meth:`bind` has not been called.
+        """
+        if self._in_ptr is None:
+            raise FMUError("raw_exchange() needs bound exchange buffers: call bind() first")
+
+        def addr(obj: Any) -> int:
+            if obj is None or isinstance(obj, int):
+                return obj or 0
+            return ctypes.cast(obj, ctypes.c_void_p).value or 0
+
+        flags = (0, 0, 0, 0)
+        if self.fmi_version == 3:
+            flags = tuple(ctypes.addressof(b) for b in (self._ev, self._term, self._early, self._last))
+        return RawExchange(self.fmi_version, addr(self._comp),
+                           addr(self._c_set), addr(self._c_step), addr(self._c_get),
+                           ctypes.addressof(self._in_vr), self._n_in_vr, ctypes.addressof(self._out_vr),
+                           self._n_out_vr, self._in_buf, self._out_buf, *flags)
+
+    def status_error(self, call: str, status: int) -> FMUError:
+        """The error of an FMI call ``fmi<version><call>`` that returned ``status`` (above Warning).
+
+        The instance is then in the FMI Error state (no terminate at :meth:`close`).
+
+        Parameters
+        ----------
+        call : str
+            ``SetReal``, ``SetFloat64``, ``DoStep``, ``GetReal`` or ``GetFloat64``.
+        status : int
+            The FMI status the call returned.
+
+        Returns
+        -------
+        FMUError
+            The exception :meth:`set_inputs`, :meth:`do_step` and :meth:`get_outputs` raise.
+        """
         names = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
         name = names[status] if 0 <= status < len(names) else str(status)
         self._stepping = False  # the instance is in the FMI Error state (or lenient: no terminate needed)
         return FMUError(f"fmi{self.fmi_version}{call} returned {name} (status {status}); the FMU log says why")
 
+    @staticmethod
+    def terminate_error(t: float) -> FMUError:
+        """The error of an FMI 3 doStep at ``t`` that set ``terminateSimulation``.
+
+        Parameters
+        ----------
+        t : float
+            The communication point of the step.
+
+        Returns
+        -------
+        FMUError
+            The exception :meth:`do_step` raises.
+        """
+        return FMUError(f"the FMU asked to terminate the simulation at t = {t:.6g} s")
+
+    @property
+    def call_names(self) -> tuple[str, str, str]:
+        """The exchange's FMI calls without the ``fmi<version>`` prefix: (set, doStep, get).
+
+        ``("SetReal", "DoStep", "GetReal")`` for FMI 2, ``("SetFloat64", "DoStep", "GetFloat64")``
+        for FMI 3, as :meth:`status_error` takes them.
+        """
+        return ("SetReal", "DoStep", "GetReal") if self.fmi_version == 2 else ("SetFloat64", "DoStep", "GetFloat64")
+
     def set_inputs(self) -> None:
         """Send the bound input buffer to the FMU (one C call; status above Warning raises FMUError)."""
         st = self._c_set(*self._set_args)
         if st > 1:
-            raise self._status_error("SetReal" if self.fmi_version == 2 else "SetFloat64", st)
+            raise self.status_error(self.call_names[0], st)
 
     def get_outputs(self) -> None:
         """Read the FMU outputs into the bound output buffer (one C call)."""
         st = self._c_get(*self._get_args)
         if st > 1:
-            raise self._status_error("GetReal" if self.fmi_version == 2 else "GetFloat64", st)
+            raise self.status_error(self.call_names[2], st)
 
     def do_step(self, t: float, h: float) -> None:
         """doStep(t, h); a status above Warning or an FMI 3 terminate request raises FMUError."""
@@ -247,6 +362,6 @@ class ControllerFMU:
         else:
             st = self._c_step(self._comp, t, h, self._no_set, *self._refs)
         if st > 1:
-            raise self._status_error("DoStep", st)
+            raise self.status_error(self.call_names[1], st)
         if self.fmi_version == 3 and self._term.value:
-            raise FMUError(f"the FMU asked to terminate the simulation at t = {t:.6g} s")
+            raise self.terminate_error(t)

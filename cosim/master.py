@@ -23,15 +23,18 @@ import inspect
 import math
 import sys
 import time as _time
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from robot_model.cbuild import BuildError
 from robot_model.so3 import euler_xyz, rotation_angle
 from robot_model.urdf import RobotModel
 
 from .connections import MASTER_TO_FMU, ConnectionTable
+from .exchange import NONFINITE_INPUT
 from .fmu_io import ControllerFMU, FMUError
 from .profiles import SignalProfile
 from .protocols import CoSimFMU, FaultPlant, LeanPlant, Plant
@@ -114,6 +117,23 @@ class _Failure(Exception):
     pass
 
 
+# the failure messages of the per-step checks (one text for the Python and the compiled path)
+_NONFINITE_MEASUREMENT = "non-finite plant measurement (q, qd or f)"
+_NONFINITE_OUTPUT = "non-finite controller output (tau or diagnostics)"
+
+
+def _qd_message(qdm: float, qd_max: float) -> str:
+    return f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s"
+
+
+def _drift_message(drift: float, drift_max: float) -> str:
+    return f"object drifted {drift:.3g} m from its start (object_drift_max = {drift_max:g} m)"
+
+
+def _step_message(exc: BaseException) -> str:
+    return f"controller FMU doStep failed: {exc}"
+
+
 def _hold_dropout(u: np.ndarray, s_f: slice, last: np.ndarray | None) -> bool:
     """Sensor dropout policy (docs/scenarios.md): put the last valid wrench in place of NaN rows of ``f``.
 
@@ -148,14 +168,37 @@ class CoSimulation:
         :class:`~cosim.fmu_io.ControllerFMU`.
     fmu_io
         Directory for the FMU replay files (:mod:`cosim.fmu_replay`); ``None``: none.
+    exchange
+        The per-macro-step exchange (copy, checks, FMU exchange; ``docs/cosim.md`` "The hot
+        loop"): ``"auto"`` (default) the compiled one (:mod:`cosim.exchange`) when the FMU is a
+        :class:`~cosim.fmu_io.ControllerFMU`, the plant has ``measure_control`` and no replay
+        files are written, else the Python one; ``"python"`` always the Python one;
+        ``"compiled"`` the compiled one or a failed run saying why not.  Both give bitwise
+        identical results.
+
+    Attributes
+    ----------
+    exchange_path : str or None
+        After :meth:`run`: ``"compiled"`` or ``"python"``, the path the run started on.
+    exchange_fallback_step : int or None
+        The macro step from which a compiled run went on in Python (the plant returned other
+        measurement arrays), else None.
+    exchange_reason : str or None
+        Why an ``"auto"`` run took the Python path.
     """
 
     def __init__(self, scenario: Scenario, fmu: str | Path | None = None,
                  plant_factory: Callable[..., Plant] | None = None, progress: bool = False,
                  fmu_factory: Callable[[Path, int], CoSimFMU] | None = None,
-                 fmu_io: str | Path | None = None) -> None:
+                 fmu_io: str | Path | None = None, exchange: str = "auto") -> None:
         from robot_model.urdf import load_robot
 
+        if exchange not in ("auto", "python", "compiled"):
+            raise ValueError(f"exchange = {exchange!r}: expected 'auto', 'python' or 'compiled'")
+        self.exchange = exchange
+        self.exchange_path: str | None = None
+        self.exchange_fallback_step: int | None = None
+        self.exchange_reason: str | None = None
         self.scenario = scenario
         self.robot = scenario.robot_model or load_robot(scenario.robot)
         self.table = ConnectionTable(self.robot)
@@ -268,7 +311,8 @@ class CoSimulation:
         sl_pos, sl_eul = ch["object_position"].sl, ch["object_euler"].sl
         sl_w = ch["object_wrench"].sl if dist is not None else None
         y_tau = y[tb.output_slice["tau"]]  # views, taken once
-        u_qd = u[tb.input_slice["qd"]]
+        s_qd = tb.input_slice["qd"]
+        u_qd = u[s_qd]
         s_f = tb.input_slice["f"]
         u_f = u[s_f]  # view, taken once (the dropout hold copies it every step)
         f_last = np.zeros(u_f.size) if any(f["kind"] == "sensor_dropout" for f in sc.faults) else None
@@ -289,7 +333,8 @@ class CoSimulation:
             rec.open_stream(out / "timeseries.csv")
         last_flush = wall0
         bar = None
-        m = replay = None
+        m = replay = ex = None
+        self.exchange_path, self.exchange_fallback_step, self.exchange_reason = "python", None, None
         try:
             m = measure()
             p0 = np.array(m["object_position"], dtype=float)
@@ -297,6 +342,9 @@ class CoSimulation:
             initialize_controller(fmu, sc, tb, refs, m, u, y, t0)
             tau_applied[:] = y_tau  # Jacobi: the output available at t0
             replay = self._replay_writer(u, y, t0, H) if self.fmu_io is not None else None
+            # the compiled exchange reads the arrays of this first measurement at every step
+            ex = self._compiled_exchange(fmu, lean, replay, m, u, y, s_qd, s_f, f_last, t0, H, qd_max, drift_max,
+                                         p0, R0)
             if self.progress:
                 from tqdm import tqdm
                 bar = tqdm(total=n_steps, file=sys.stderr, unit="step", mininterval=0.5,
@@ -306,50 +354,72 @@ class CoSimulation:
             copy_meas, fmu_set, fmu_step, fmu_get = tb.copy_measurements, fmu.set_inputs, fmu.do_step, fmu.get_outputs
             plant_step, isfinite, acos = plant.step, math.isfinite, math.acos
 
-            # the hot loop: per macro step one plant measurement, the checks, one FMU exchange,
-            # one plant step; recording (and streaming) only at record instants
+            # the hot loop: per macro step one plant measurement (none if the plant keeps it live),
+            # the checks, one FMU exchange (one C call on the compiled path), one plant step;
+            # recording (and streaming) only at record instants
             for k in range(n_steps + 1):
                 t = t0 + k * H
                 state["t"] = t
                 if k > 0:
-                    m = measure()
-                    copy_meas(m, u)
+                    if not (lean and getattr(plant, "measurement_is_live", False)):
+                        m = measure()
+                        if ex is not None and not ex.same_measurement(m):
+                            # other arrays than the first call's: the Python path from here on
+                            max_qd, max_drift, max_rot = ex.trackers()
+                            if ex.checked:
+                                state["R_last"] = ex.R
+                            self.exchange_fallback_step = k
+                            ex = None
+                    if ex is None:
+                        copy_meas(m, u)
                 for sig, s in ref_varying:
                     u[s] = sig.evaluate(t)
-                # divergence checks on the measurement (reductions into scratch buffers)
-                qdm = max(float(u_qd.max()), -float(u_qd.min()))
-                if not isfinite(float(u.sum())):
-                    if not _hold_dropout(u, s_f, f_last):
-                        raise _Failure("non-finite plant measurement (q, qd or f)")
-                    state["dropout_steps"] += 1
-                if f_last is not None:
-                    f_last[:] = u_f
-                if qdm > qd_max:
-                    raise _Failure(f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s")
-                if qdm > max_qd:
-                    max_qd = qdm
-                R = m["object_R"]
-                np.subtract(m["object_position"], p0, out=d_buf)
-                drift = math.sqrt(float(d_buf @ d_buf))
-                if drift > max_drift:
-                    max_drift = drift
-                    if drift > drift_max:
-                        raise _Failure(f"object drifted {drift:.3g} m from its start (object_drift_max = {drift_max:g} m)")
-                np.multiply(R, R0, out=r_buf)
-                cr = (float(r_buf.sum()) - 1.0) * 0.5
-                rot = acos(min(1.0, max(-1.0, cr)))
-                if rot > max_rot:
-                    max_rot = rot
-                state["R_last"] = R
-                # controller
-                fmu_set()
-                try:
-                    fmu_step(t, H)
-                except Exception as exc:
-                    raise _Failure(f"controller FMU doStep failed: {exc}") from None
-                fmu_get()
-                if not isfinite(float(y.sum())):
-                    raise _Failure("non-finite controller output (tau or diagnostics)")
+                if ex is not None:
+                    # copy, checks and FMU exchange in one call; a code names what failed
+                    code = ex.step(k)
+                    if code:
+                        if code == NONFINITE_INPUT:
+                            if not _hold_dropout(u, s_f, f_last):
+                                raise _Failure(_NONFINITE_MEASUREMENT)
+                            state["dropout_steps"] += 1
+                            code = ex.resume(k)
+                        if code:
+                            raise self._exchange_failure(code, ex, fmu, t, qd_max, drift_max)
+                else:
+                    # divergence checks on the measurement (reductions into scratch buffers)
+                    qdm = max(float(u_qd.max()), -float(u_qd.min()))
+                    if not isfinite(float(u.sum())):
+                        if not _hold_dropout(u, s_f, f_last):
+                            raise _Failure(_NONFINITE_MEASUREMENT)
+                        state["dropout_steps"] += 1
+                    if f_last is not None:
+                        f_last[:] = u_f
+                    if qdm > qd_max:
+                        raise _Failure(_qd_message(qdm, qd_max))
+                    if qdm > max_qd:
+                        max_qd = qdm
+                    R = m["object_R"]
+                    np.subtract(m["object_position"], p0, out=d_buf)
+                    drift = math.sqrt(float(d_buf @ d_buf))
+                    if drift > max_drift:
+                        max_drift = drift
+                        if drift > drift_max:
+                            raise _Failure(_drift_message(drift, drift_max))
+                    np.multiply(R, R0, out=r_buf)
+                    cr = (float(r_buf.sum()) - 1.0) * 0.5
+                    rot = acos(min(1.0, max(-1.0, cr)))
+                    if rot > max_rot:
+                        max_rot = rot
+                    state["R_last"] = R
+                    # controller
+                    fmu_set()
+                    try:
+                        fmu_step(t, H)
+                    except Exception as exc:
+                        raise _Failure(_step_message(exc)) from None
+                    fmu_get()
+                    if not isfinite(float(y.sum())):
+                        raise _Failure(_NONFINITE_OUTPUT)
                 if replay is not None:
                     replay.step(t)
                 if k % rec_every == 0 or k == n_steps:
@@ -396,6 +466,10 @@ class CoSimulation:
             if replay is not None:
                 replay.close()
         wall = _time.perf_counter() - wall0
+        if ex is not None:  # the compiled path's trackers
+            max_qd, max_drift, max_rot = ex.trackers()
+            if ex.checked:
+                state["R_last"] = ex.R
         if state["failure"] is not None and m is not None:
             # keep the last measurement (at the failure time) in the time series
             try:
@@ -415,6 +489,62 @@ class CoSimulation:
             except OSError:
                 pass
         return Result(summary, rec, sc)
+
+    def _compiled_exchange(self, fmu: CoSimFMU, lean: bool, replay: Any, m: Mapping[str, np.ndarray], u: np.ndarray,
+                           y: np.ndarray, s_qd: slice, s_f: slice, f_last: np.ndarray | None, t0: float, H: float,
+                           qd_max: float, drift_max: float, p0: np.ndarray, R0: np.ndarray) -> Any:
+        """The run's :class:`~cosim.exchange.CompiledExchange`, or None for the Python path (sets ``exchange_*``)."""
+        if self.exchange == "python":
+            self.exchange_reason = "exchange = 'python'"
+            return None
+        why = None
+        if replay is not None:
+            why = "the FMU replay files (--fmu-io) are written in Python"
+        elif not isinstance(fmu, ControllerFMU):
+            why = f"the FMU wrapper is a {type(fmu).__name__}, not a ControllerFMU"
+        elif not lean:
+            why = "the plant has no measure_control (its measure() gives new arrays every step)"
+        else:
+            from .exchange import CompiledExchange
+
+            try:
+                ex = CompiledExchange(fmu, self.table.measured, m, u, y, s_qd, s_f, f_last, t0, H, qd_max,
+                                      drift_max, p0, R0)
+            except ValueError as exc:
+                why = str(exc)
+            except BuildError as exc:
+                why = f"the compiled exchange could not be built: {exc}"
+                if self.exchange == "auto":
+                    warnings.warn(f"cosim: {why}; the Python exchange is used", RuntimeWarning, stacklevel=3)
+            else:
+                self.exchange_path = "compiled"
+                return ex
+        if self.exchange == "compiled":
+            raise RuntimeError(f"exchange = 'compiled' is not possible: {why}")
+        self.exchange_reason = why
+        return None
+
+    def _exchange_failure(self, code: int, ex: Any, fmu: ControllerFMU, t: float, qd_max: float,
+                          drift_max: float) -> Exception:
+        """The exception (and message) of the Python path for a failure code of the compiled exchange."""
+        from . import exchange as X
+
+        if code == X.QD_MAX:
+            return _Failure(_qd_message(ex.qdm, qd_max))
+        if code == X.DRIFT:
+            return _Failure(_drift_message(ex.drift, drift_max))
+        if code == X.NONFINITE_OUTPUT:
+            return _Failure(_NONFINITE_OUTPUT)
+        set_name, step_name, get_name = fmu.call_names
+        if code == X.SET_STATUS:  # raised by set_inputs outside the doStep guard: an FMUError
+            return fmu.status_error(set_name, ex.status)
+        if code == X.GET_STATUS:
+            return fmu.status_error(get_name, ex.status)
+        if code == X.STEP_STATUS:
+            return _Failure(_step_message(fmu.status_error(step_name, ex.status)))
+        if code == X.STEP_TERMINATE:
+            return _Failure(_step_message(fmu.terminate_error(t)))
+        return RuntimeError(f"compiled exchange: unknown return code {code}")
 
     def _replay_writer(self, u: np.ndarray, y: np.ndarray, t0: float, H: float) -> Any:
         from fmu_controller.model_description import model_identifier
@@ -518,7 +648,7 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
                  fmu: str | Path | None = None, overrides: Mapping[str, Any] | None = None,
                  progress: bool = False, plots: bool = True, plant_factory: Callable[..., Plant] | None = None,
                  fmu_factory: Callable[[Path, int], CoSimFMU] | None = None,
-                 fmu_io: str | Path | None = None, **kwargs: Any) -> Result:
+                 fmu_io: str | Path | None = None, exchange: str = "auto", **kwargs: Any) -> Result:
     """Run a scenario and (optionally) write its results.
 
     Parameters
@@ -537,6 +667,8 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
         Replace ``plant_exudyn.build_plant`` and :class:`~cosim.fmu_io.ControllerFMU` (tests).
     fmu_io
         Directory for the FMU replay files in the FMI cross-check layout (:mod:`cosim.fmu_replay`).
+    exchange
+        ``"auto"``, ``"python"`` or ``"compiled"``: the per-step exchange (:class:`CoSimulation`).
     **kwargs
         Shortcuts ``t_end``, ``macro_step``, ``fmi_version``, ``order``, ``record_interval``,
         ``qd_max``, ``object_drift_max`` (-> ``simulation.<key>``); any other ``a__b=v`` means
@@ -555,7 +687,7 @@ def run_scenario(scenario_or_path: str | Path | Scenario | Mapping[str, Any], ou
         ov[f"simulation.{key}" if key in SIM_SHORTCUTS else key.replace("__", ".")] = v
     scenario = load_scenario(scenario_or_path, ov)
     sim = CoSimulation(scenario, fmu=fmu, plant_factory=plant_factory, progress=progress, fmu_factory=fmu_factory,
-                       fmu_io=fmu_io)
+                       fmu_io=fmu_io, exchange=exchange)
     result = sim.run(out_dir)
     if out_dir is not None:
         result.write(out_dir, plots=plots)
