@@ -90,8 +90,11 @@ class _TimedPlant:
         self.t_step += time.perf_counter() - t0
 
 
-def _cosim_figures(steps: int) -> dict[str, float]:
-    """One co-simulation of paper-position-only over ``steps`` macro steps, and the replay of its torques."""
+def _cosim_figures(steps: int, exchange: str = "auto") -> dict[str, float]:
+    """One co-simulation of paper-position-only over ``steps`` macro steps, and the replay of its torques.
+
+    ``exchange`` is the master's per-step exchange (:class:`cosim.master.CoSimulation`).
+    """
     from plant_exudyn import build_plant
 
     from .master import CoSimulation
@@ -106,7 +109,7 @@ def _cosim_figures(steps: int) -> dict[str, float]:
         box["p"] = _TimedPlant(build_plant(robot, grasp, **opts), steps)
         return box["p"]
 
-    res = CoSimulation(sc, plant_factory=factory).run()
+    res = CoSimulation(sc, plant_factory=factory, exchange=exchange).run()
     if not res.ok:
         raise RuntimeError(f"bench: {PAPER} failed: {res.summary['failure']}")
     tp = box["p"]

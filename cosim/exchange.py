@@ -24,6 +24,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import operator
 import os
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -235,7 +236,7 @@ class CompiledExchange:
         bool
         """
         try:
-            return all(measurement[n] is a for n, a in zip(self._names, self.sources))
+            return all(map(operator.is_, map(measurement.__getitem__, self._names), self.sources))
         except KeyError:
             return False
 
