@@ -12,7 +12,9 @@ less).  Keys of ``bench.json`` (see ``docs/cosim.md``):
 ``cosim_step_us``
     One full master step on paper-position-only (loop wall time / macro steps).
 ``overhead_ratio``
-    ``cosim_step_us / solve_steps_us``.
+    ``cosim_step_us / solve_steps_us``.  These three with the master's default (compiled)
+    exchange; ``meta["python_exchange"]`` has them for its Python path (``exchange="python"``),
+    measured in the same repetitions in alternating order.
 ``fmu_dostep_us_c``
     ``fmi2DoStep`` timed from C (``benchmarks/bench_dostep.c``; ``null`` without a C compiler).
 ``fmu_exchange_us``
@@ -254,9 +256,13 @@ def run_bench(out_dir: str | Path, quick: bool = False, repeats: int | None = No
     reps: dict[str, list] = {k: [] for k in ("solve_steps_us", "plant_step_us", "cosim_step_us", "overhead_ratio",
                                               "fmu_exchange_us")}
     rt: dict[str, list] = {PAPER: [], f"{PUSH}@0.5ms": []}
-    for _ in range(R):
-        for k, v in _cosim_figures(steps).items():
-            reps[k].append(v)
+    py: dict[str, list] = {k: [] for k in ("solve_steps_us", "plant_step_us", "cosim_step_us", "overhead_ratio")}
+    for i in range(R):
+        # the master's default (compiled) exchange, and its Python path for comparison, in
+        # alternating order
+        for mode in (("auto", "python") if i % 2 == 0 else ("python", "auto")):
+            for k, v in _cosim_figures(steps, mode).items():
+                (reps if mode == "auto" else py)[k].append(v)
         reps["fmu_exchange_us"].append(_exchange_us(steps))
         rt[PAPER].append(_realtime(PAPER, t_rt))
         rt[f"{PUSH}@0.5ms"].append(_realtime(PUSH, max(t_rt, 0.1), 5e-4))
@@ -287,8 +293,9 @@ def run_bench(out_dir: str | Path, quick: bool = False, repeats: int | None = No
                    "python": platform.python_version(), "exudyn": exudyn.__version__,
                    "exudyn_module": "fast" if getattr(exudyn, "__useExudynFast", False) else "standard",
                    "fmu_dostep_note": dostep_note,
+                   "python_exchange": {k: med(v) for k, v in py.items()},
                    "samples": {**reps, **{f"realtime_factor.{k}": v for k, v in rt.items()},
-                               "sweep_scaling": scaling}}
+                               "sweep_scaling": scaling, **{f"python_exchange.{k}": v for k, v in py.items()}}}
     (out / "bench.json").write_text(json.dumps(res, indent=2) + "\n")
     _print_table(res)
     return res
@@ -305,6 +312,8 @@ def _print_table(res: dict[str, Any]) -> None:
                 print(f"  {k + '[' + kk + ']':42s} {vv:12.4g}")
         else:
             print(f"  {k:42s} {'n/a' if v is None else format(v, '12.4g'):>12s}")
+    for k, v in m.get("python_exchange", {}).items():
+        print(f"  {'python exchange: ' + k:42s} {v:12.4g}")
 
 
 def add_bench_parser(sub: Any) -> None:

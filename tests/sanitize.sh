@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Second CI stage: the controller FMUs built with AddressSanitizer + UndefinedBehaviorSanitizer
 # (fmu_controller/build.py, FMU_CONTROLLER_SANITIZE=1; any finding aborts the process) and run
-# through the FMI tests, the fuzz suite, the leak driver and a 1 s co-simulation.
+# through the FMI tests, the fuzz suite, the leak driver and a 1 s co-simulation.  The
+# co-simulation master's compiled exchange (cosim/c/exchange.c) and the plant's kernel are built
+# the same way: tests/exchange_test.py drives every return code of the exchange, the
+# co-simulations its normal path.
 #
 # Python itself is not ASan-built, so the sanitizer runtime of the compiler that builds the
 # FMUs is preloaded; leak detection is off inside Python (its own allocations at exit would be
@@ -43,11 +46,11 @@ report() {
 export FUZZ_EXAMPLES=${FUZZ_EXAMPLES:-}
 
 if [[ " $STAGES " == *" pytest "* ]]; then
-echo "== sanitize: FMI tests, fuzz suite, leak test (ASan + UBSan, preload $PRELOAD)"
+echo "== sanitize: FMI tests, fuzz suite, leak test, compiled exchange (ASan + UBSan, preload $PRELOAD)"
 # Deselected: tests that interpose malloc themselves or inspect the binary's linkage and
 # exports, which the sanitizer runtime changes by design.
 LD_PRELOAD="$PRELOAD" "$PY" -m pytest -q -p no:cacheprovider \
-    tests/fmi_wrapper_test.py tests/fmu_test.py tests/fmu_fuzz_test.py tests/fmu_leak_test.py \
+    tests/fmi_wrapper_test.py tests/fmu_test.py tests/fmu_fuzz_test.py tests/fmu_leak_test.py tests/exchange_test.py \
     -k "not no_heap_allocation and not only_fmi_functions_are_exported and not prebuilt" || report "pytest"
 fi
 
