@@ -71,6 +71,11 @@ class _TimedPlant:
     def time(self) -> float:
         return self.plant.time
 
+    @property
+    def measurement_is_live(self) -> bool:
+        """The wrapped plant's (False if it has none); a plain lookup, not ``__getattr__``'s failed one."""
+        return getattr(self.plant, "measurement_is_live", False)
+
     def measure(self):
         return self.plant.measure()
 
