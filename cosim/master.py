@@ -122,6 +122,10 @@ _NONFINITE_MEASUREMENT = "non-finite plant measurement (q, qd or f)"
 _NONFINITE_OUTPUT = "non-finite controller output (tau or diagnostics)"
 
 
+#: The ControllerFMU methods the compiled exchange does in C (a wrapper that replaces one keeps the Python path).
+_EXCHANGE_METHODS = ("set_inputs", "do_step", "get_outputs")
+
+
 def _qd_message(qdm: float, qd_max: float) -> str:
     return f"joint velocity |qd| = {qdm:.3g} rad/s exceeds qd_max = {qd_max:g} rad/s"
 
@@ -171,8 +175,9 @@ class CoSimulation:
     exchange
         The per-macro-step exchange (copy, checks, FMU exchange; ``docs/cosim.md`` "The hot
         loop"): ``"auto"`` (default) the compiled one (:mod:`cosim.exchange`) when the FMU is a
-        :class:`~cosim.fmu_io.ControllerFMU`, the plant has ``measure_control`` and no replay
-        files are written, else the Python one; ``"python"`` always the Python one;
+        :class:`~cosim.fmu_io.ControllerFMU` that keeps its ``set_inputs``, ``do_step`` and
+        ``get_outputs``, the plant has ``measure_control`` and no replay files are written, else
+        the Python one; ``"python"`` always the Python one;
         ``"compiled"`` the compiled one or a failed run saying why not.  Both give bitwise
         identical results.
 
@@ -502,6 +507,9 @@ class CoSimulation:
             why = "the FMU replay files (--fmu-io) are written in Python"
         elif not isinstance(fmu, ControllerFMU):
             why = f"the FMU wrapper is a {type(fmu).__name__}, not a ControllerFMU"
+        elif any(getattr(type(fmu), n) is not getattr(ControllerFMU, n) or n in vars(fmu) for n in _EXCHANGE_METHODS):
+            # e.g. cosim.analysis.operating_point's FMU that stops the run in do_step: C would bypass it
+            why = f"the FMU wrapper {type(fmu).__name__} replaces {', '.join(_EXCHANGE_METHODS)} or one of them"
         elif not lean:
             why = "the plant has no measure_control (its measure() gives new arrays every step)"
         else:

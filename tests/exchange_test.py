@@ -266,7 +266,8 @@ def test_a_live_measurement_is_not_fetched_again(tmp_path):
 
 
 def test_path_choice(tmp_path):
-    """Python path for a test-double FMU, the replay writer or exchange='python'; 'compiled' says why not."""
+    """Python path for a test-double FMU, an FMU wrapper that hooks the exchange methods, the replay
+    writer or exchange='python'; 'compiled' says why not."""
     from cosim_master_test import PDFmu, UnitPlant, scenario
 
     sc = load_scenario(scenario(t_end=0.01))
@@ -280,6 +281,17 @@ def test_path_choice(tmp_path):
     assert sim.run().ok and sim.exchange_path == "python" and "fmu-io" in sim.exchange_reason
     sim = CoSimulation(push)
     assert sim.run().ok and sim.exchange_path == "compiled" and sim.exchange_reason is None
+
+    class Counting(ControllerFMU):  # a wrapper that hooks do_step (as the linearization's does)
+        def do_step(self, t, h):
+            self.n = getattr(self, "n", 0) + 1
+            super().do_step(t, h)
+
+    box = []
+    sim = CoSimulation(push, fmu=default_fmu_path("two_arm_humanoid", 3),
+                       fmu_factory=lambda p, v: box.append(Counting(p, v)) or box[-1])
+    assert sim.run().ok and sim.exchange_path == "python" and "do_step" in sim.exchange_reason
+    assert box[0].n == 11  # the hook ran at every step
     with pytest.raises(ValueError, match="exchange"):
         CoSimulation(push, exchange="fast")
 
