@@ -12,7 +12,9 @@ less).  Keys of ``bench.json`` (see ``docs/cosim.md``):
 ``cosim_step_us``
     One full master step on paper-position-only (loop wall time / macro steps).
 ``overhead_ratio``
-    ``cosim_step_us / solve_steps_us``.
+    ``cosim_step_us / solve_steps_us``.  These three with the master's default (compiled)
+    exchange; ``meta["python_exchange"]`` has them for its Python path (``exchange="python"``),
+    measured in the same repetitions in alternating order.
 ``fmu_dostep_us_c``
     ``fmi2DoStep`` timed from C (``benchmarks/bench_dostep.c``; ``null`` without a C compiler).
 ``fmu_exchange_us``
@@ -69,6 +71,11 @@ class _TimedPlant:
     def time(self) -> float:
         return self.plant.time
 
+    @property
+    def measurement_is_live(self) -> bool:
+        """The wrapped plant's (False if it has none); a plain lookup, not ``__getattr__``'s failed one."""
+        return getattr(self.plant, "measurement_is_live", False)
+
     def measure(self):
         return self.plant.measure()
 
@@ -90,8 +97,11 @@ class _TimedPlant:
         self.t_step += time.perf_counter() - t0
 
 
-def _cosim_figures(steps: int) -> dict[str, float]:
-    """One co-simulation of paper-position-only over ``steps`` macro steps, and the replay of its torques."""
+def _cosim_figures(steps: int, exchange: str = "auto") -> dict[str, float]:
+    """One co-simulation of paper-position-only over ``steps`` macro steps, and the replay of its torques.
+
+    ``exchange`` is the master's per-step exchange (:class:`cosim.master.CoSimulation`).
+    """
     from plant_exudyn import build_plant
 
     from .master import CoSimulation
@@ -106,7 +116,7 @@ def _cosim_figures(steps: int) -> dict[str, float]:
         box["p"] = _TimedPlant(build_plant(robot, grasp, **opts), steps)
         return box["p"]
 
-    res = CoSimulation(sc, plant_factory=factory).run()
+    res = CoSimulation(sc, plant_factory=factory, exchange=exchange).run()
     if not res.ok:
         raise RuntimeError(f"bench: {PAPER} failed: {res.summary['failure']}")
     tp = box["p"]
@@ -251,9 +261,13 @@ def run_bench(out_dir: str | Path, quick: bool = False, repeats: int | None = No
     reps: dict[str, list] = {k: [] for k in ("solve_steps_us", "plant_step_us", "cosim_step_us", "overhead_ratio",
                                               "fmu_exchange_us")}
     rt: dict[str, list] = {PAPER: [], f"{PUSH}@0.5ms": []}
-    for _ in range(R):
-        for k, v in _cosim_figures(steps).items():
-            reps[k].append(v)
+    py: dict[str, list] = {k: [] for k in ("solve_steps_us", "plant_step_us", "cosim_step_us", "overhead_ratio")}
+    for i in range(R):
+        # the master's default (compiled) exchange, and its Python path for comparison, in
+        # alternating order
+        for mode in (("auto", "python") if i % 2 == 0 else ("python", "auto")):
+            for k, v in _cosim_figures(steps, mode).items():
+                (reps if mode == "auto" else py)[k].append(v)
         reps["fmu_exchange_us"].append(_exchange_us(steps))
         rt[PAPER].append(_realtime(PAPER, t_rt))
         rt[f"{PUSH}@0.5ms"].append(_realtime(PUSH, max(t_rt, 0.1), 5e-4))
@@ -286,8 +300,9 @@ def run_bench(out_dir: str | Path, quick: bool = False, repeats: int | None = No
                    "python": platform.python_version(), "exudyn": exudyn.__version__,
                    "exudyn_module": module_name(),
                    "fmu_dostep_note": dostep_note,
+                   "python_exchange": {k: med(v) for k, v in py.items()},
                    "samples": {**reps, **{f"realtime_factor.{k}": v for k, v in rt.items()},
-                               "sweep_scaling": scaling}}
+                               "sweep_scaling": scaling, **{f"python_exchange.{k}": v for k, v in py.items()}}}
     (out / "bench.json").write_text(json.dumps(res, indent=2) + "\n")
     _print_table(res)
     return res
@@ -304,6 +319,8 @@ def _print_table(res: dict[str, Any]) -> None:
                 print(f"  {k + '[' + kk + ']':42s} {vv:12.4g}")
         else:
             print(f"  {k:42s} {'n/a' if v is None else format(v, '12.4g'):>12s}")
+    for k, v in m.get("python_exchange", {}).items():
+        print(f"  {'python exchange: ' + k:42s} {v:12.4g}")
 
 
 def add_bench_parser(sub: Any) -> None:
