@@ -73,8 +73,8 @@ class _TimedPlant:
 
     @property
     def measurement_is_live(self) -> bool:
-        """The wrapped plant's (False if it has none); a plain lookup, not ``__getattr__``'s failed one."""
-        return getattr(self.plant, "measurement_is_live", False)
+        """The wrapped plant's (see :class:`cosim.protocols.LeanPlant`)."""
+        return self.plant.measurement_is_live
 
     def measure(self):
         return self.plant.measure()

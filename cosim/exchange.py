@@ -63,7 +63,7 @@ class _Struct(ctypes.Structure):
         ("in_vr", _P), ("n_in_vr", _I), ("out_vr", _P), ("n_out_vr", _I),
         ("ev", _P), ("term", _P), ("early", _P), ("last", _P),
         ("qdm", _D), ("drift", _D), ("rot", _D), ("max_qd", _D), ("max_drift", _D), ("max_rot", _D),
-        ("status", _I), ("checked", _I),
+        ("status", _I), ("checked", _I), ("pos_last", _D * 3), ("R_last", _D * 9),
     ]
 
 
@@ -169,8 +169,10 @@ class CompiledExchange:
         ``resume(k) -> int``: the rest of the step after the dropout hold (after :data:`NONFINITE_INPUT`).
     sources : tuple of numpy.ndarray
         The measurement arrays the calls read (measured keys, then object position and rotation).
-    R : numpy.ndarray
-        The measured rotation array (the master's ``R_last`` once :attr:`checked`).
+    position, R : numpy.ndarray
+        Copies (3 and 3x3, views of the C structure) of the object pose of the last call that
+        passed the checks: the master's ``R_last`` and the pose of a failure row once
+        :attr:`checked` (a live plant's arrays already show the state a failed plant step left).
     """
 
     def __init__(self, fmu: ControllerFMU, measured: Sequence[tuple[str, slice]], measurement: Mapping[str, np.ndarray],
@@ -194,7 +196,6 @@ class CompiledExchange:
         lib = exchange_library()
         self._names = tuple(names)
         self.sources = tuple(src)
-        self.R = src[-1]
         n_copy = len(measured)
         self._src = (ctypes.c_void_p * max(1, n_copy))(*[a.ctypes.data for a in src[:n_copy]])
         self._dst = np.array([s.start for _, s in measured] or [0], dtype=np.int64)
@@ -219,6 +220,8 @@ class CompiledExchange:
             x.ev, x.term, x.early, x.last = raw.event, raw.terminate, raw.early_return, raw.last_time
         x.in_vr, x.n_in_vr, x.out_vr, x.n_out_vr = raw.in_vr, raw.n_in_vr, raw.out_vr, raw.n_out_vr
         self._x = x
+        self.position = np.ctypeslib.as_array(x.pos_last)
+        self.R = np.ctypeslib.as_array(x.R_last).reshape(3, 3)
         ref = ctypes.c_void_p(ctypes.addressof(x))
         self.step = functools.partial(lib.cexch_step, ref)
         self.resume = functools.partial(lib.cexch_resume, ref)

@@ -339,6 +339,9 @@ class CoSimulation:
         last_flush = wall0
         bar = None
         m = replay = ex = None
+        live = lean and plant.measurement_is_live  # fixed at the plant's construction
+        # the pose the checks last passed (a failure row's pose; the compiled exchange keeps its own)
+        pose_last = {"object_position": np.zeros(3), "object_R": np.zeros((3, 3))}
         self.exchange_path, self.exchange_fallback_step, self.exchange_reason = "python", None, None
         try:
             m = measure()
@@ -366,7 +369,7 @@ class CoSimulation:
                 t = t0 + k * H
                 state["t"] = t
                 if k > 0:
-                    if not (lean and getattr(plant, "measurement_is_live", False)):
+                    if not live:
                         m = measure()
                         if ex is not None and not ex.same_measurement(m):
                             # other arrays than the first call's: the Python path from here on
@@ -415,6 +418,10 @@ class CoSimulation:
                     rot = acos(min(1.0, max(-1.0, cr)))
                     if rot > max_rot:
                         max_rot = rot
+                    if live:  # a live plant's arrays move on with the plant step: keep the checked pose
+                        np.copyto(pose_last["object_position"], m["object_position"])
+                        np.copyto(pose_last["object_R"], R)
+                        R = pose_last["object_R"]
                     state["R_last"] = R
                     # controller
                     fmu_set()
@@ -471,16 +478,22 @@ class CoSimulation:
             if replay is not None:
                 replay.close()
         wall = _time.perf_counter() - wall0
+        m_fail = m
         if ex is not None:  # the compiled path's trackers
             max_qd, max_drift, max_rot = ex.trackers()
             if ex.checked:
                 state["R_last"] = ex.R
+                if live:
+                    m_fail = {**m, "object_position": ex.position, "object_R": ex.R}
+        elif live and state.get("R_last") is not None:
+            m_fail = {**m, **pose_last}
         if state["failure"] is not None and m is not None:
-            # keep the last measurement (at the failure time) in the time series
+            # keep the last measurement (at the failure time) in the time series: q, qd, f from
+            # u, the pose the checks last passed (a live plant's arrays show the failed step)
             try:
                 if rec.n == 0 or rec.time[-1] < state["t"]:
-                    self._record(rec.row(state["t"]), u, y, m, plant.measure_extras() if lean else m, sl_in, sl_out,
-                                 sl_pl, sl_pos, sl_eul, None, None)
+                    self._record(rec.row(state["t"]), u, y, m_fail, plant.measure_extras() if lean else m, sl_in,
+                                 sl_out, sl_pl, sl_pos, sl_eul, None, None)
             except Exception:
                 pass
         fmu.close()

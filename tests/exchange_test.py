@@ -402,3 +402,49 @@ def test_limits_return_their_codes_with_the_values():
     with pytest.raises(ValueError, match="object_R"):
         X.CompiledExchange(fmu, measured, {**meas, "object_R": np.eye(3)[:, :2]}, u, y, measured[1][1],
                            measured[2][1], None, 0.0, 1e-3, 1.0, 1.0, np.zeros(3), np.eye(3))
+
+
+def test_a_plant_failure_keeps_the_pose_the_checks_passed(tmp_path):
+    """A live plant whose step fails after moving the state: the failure row and ``R_last`` are
+    the pose at the start of the failed step (what the checks saw), on both paths, and not the
+    state the failed step left in the live arrays."""
+    from plant_exudyn import PlantError
+    from robot_model.so3 import rotation_angle
+
+    seen, live, after = [], [], []
+
+    class Failing:
+        def __init__(self, plant):
+            self.plant = plant
+            live.append(plant.measurement_is_live)
+            seen.clear()  # each run (python, then compiled) fails at its own 30th step
+
+        def __getattr__(self, name):
+            return getattr(self.__dict__["plant"], name)
+
+        @property
+        def time(self):
+            return self.plant.time
+
+        def step(self, tau, dt):
+            m = self.plant.measure_control()
+            seen.append((self.plant.time, m["object_position"].copy(), m["object_R"].copy()))
+            self.plant.step(tau, dt)
+            if len(seen) == 30:
+                after.append(m["object_position"].copy())  # the live array, moved by the step
+                raise PlantError(self.plant.time, "injected failure after the state moved")
+
+    _, s = _both(tmp_path, "object-push", {"simulation.t_end": 0.05}, plant_wrapper=Failing)
+    assert live == [True, True]
+    assert s["status"] == "failed" and "injected failure" in s["failure"]
+    t_fail, p_fail, R_fail = seen[-1]
+    R0 = seen[0][2]
+    assert s["failure_time"] == t_fail
+    assert s["object_rotation_change_deg"] == pytest.approx(math.degrees(rotation_angle(R_fail, R0)), abs=1e-9)
+    rows = np.genfromtxt(tmp_path / "compiled" / "timeseries.csv", delimiter=",", names=True)
+    last = rows[-1]
+    assert last["t_s"] == pytest.approx(t_fail, abs=1e-12)
+    got = np.array([last["object_position_x_m"], last["object_position_y_m"], last["object_position_z_m"]])
+    np.testing.assert_allclose(got, p_fail, rtol=1e-9, atol=1e-12)  # the CSV's 10 digits
+    # the state the failed step left is elsewhere, so the check above tells the two apart
+    assert np.max(np.abs(after[-1] - p_fail)) > 1e-3 * np.max(np.abs(p_fail - seen[-2][1]))

@@ -86,6 +86,8 @@ typedef struct cexch {
     double max_qd, max_drift, max_rot; /* trackers over the run (start at 0) */
     int64_t status;                /* status of the FMI call that failed */
     int64_t checked;               /* calls that passed the rotation check (the master's R_last) */
+    double pos_last[3], R_last[9]; /* copies of the pose of the last checked call: a live plant's
+                                      arrays move on with a failed plant step */
 } cexch;
 
 /* numpy's pairwise summation of a contiguous float64 array (add.reduce). */
@@ -159,6 +161,8 @@ int cexch_resume(cexch *x, int64_t k)
         x->max_rot = rot;
     }
     x->checked += 1;
+    memcpy(x->pos_last, x->obj_pos, sizeof x->pos_last);
+    memcpy(x->R_last, x->obj_R, sizeof x->R_last);
 
     const double t = x->t0 + (double)k * x->H;
     int st;
@@ -249,7 +253,7 @@ int cexch_layout(int64_t *out, int n)
         offsetof(cexch, n_out_vr), offsetof(cexch, ev), offsetof(cexch, term), offsetof(cexch, early),
         offsetof(cexch, last), offsetof(cexch, qdm), offsetof(cexch, drift), offsetof(cexch, rot),
         offsetof(cexch, max_qd), offsetof(cexch, max_drift), offsetof(cexch, max_rot), offsetof(cexch, status),
-        offsetof(cexch, checked),
+        offsetof(cexch, checked), offsetof(cexch, pos_last), offsetof(cexch, R_last),
     };
     const int nf = (int)(sizeof offs / sizeof offs[0]);
     if (out != NULL && n >= nf) {
