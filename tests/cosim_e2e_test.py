@@ -55,8 +55,11 @@ def test_cli_interrupt_keeps_results(tmp_path):
     import threading
     import time
 
+    # the child gets the default SIGINT disposition even if this test runs under a shell that
+    # ignores SIGINT for background jobs (Python then never installs its Ctrl-C handler)
     p = subprocess.Popen([sys.executable, "-m", "cosim", "run", "paper-position-only", "--out", str(tmp_path)],
-                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     err: list[str] = []
     started = threading.Event()
 
