@@ -7,6 +7,7 @@ of ``(t_start, wrench)`` pairs with increasing ``t_start``; the wrench is zero b
 """
 from __future__ import annotations
 
+import math
 from typing import Callable, Sequence, Union
 
 import numpy as np
@@ -33,7 +34,8 @@ def make_disturbance(spec: DisturbanceSpec) -> Callable[[float], np.ndarray] | N
 
         def f(t: float) -> np.ndarray:
             v = np.asarray(spec(t), dtype=float)
-            if v.shape != (6,) or not np.all(np.isfinite(v)):
+            # one dot product instead of an isfinite array; the exact test only if it is not finite
+            if v.shape != (6,) or (not math.isfinite(v.dot(v)) and not np.all(np.isfinite(v))):
                 raise ValueError(f"option 'disturbance': callable returned {v!r} at t={t}; need 6 finite values")
             return v
 

@@ -338,6 +338,7 @@ class Plant:
         # per tree: (object, view of the held torque self._tau); self._tau is only ever written in place
         self._tau_views = [(kt, self._tau[a:b]) for kt, (a, b) in zip(self._kts, self._tree_ranges)]
         self._h_set = None  # internal step size last set on the solver (None: set it at the next step)
+        self._w_set = None  # bytes of the disturbance wrench last set on the loads (None: set at the next step)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
@@ -581,16 +582,20 @@ class Plant:
         self._hold_torques(tau)
         dist = self.options.disturbance if self._has_object else None
         self._version += 1
-        # without a disturbance or a contact break inside the step the solver runs the nsub
-        # internal steps in one SolveSteps call
-        chunks = [(t0 + i * hs, hs, 1) for i in range(nsub)] if dist is not None or breaks else ((t0, dt, nsub),)
-        for (ts, span, ns) in chunks:
+        # without a contact break inside the step the solver runs the nsub internal steps in one
+        # SolveSteps call, and with a disturbance one call per run of internal steps with the
+        # same wrench (evaluated at every internal step, as always)
+        if breaks:
+            chunks = [(t0 + i * hs, hs, 1, None) for i in range(nsub)]
+        elif dist is not None:
+            chunks = self._disturbance_chunks(dist, t0, hs, nsub)
+        else:
+            chunks = ((t0, dt, nsub, None),)
+        for (ts, span, ns, w) in chunks:
             while breaks and self._pending and self._pending[0]["time"] <= ts + 1e-9:
                 self._break_contact(self._pending.pop(0), ts)
             if dist is not None:
-                w = dist(ts)
-                mbs.SetLoadParameter(self._load_f, "loadVector", w[:3])
-                mbs.SetLoadParameter(self._load_t, "loadVector", w[3:])
+                self._apply_disturbance(dist(ts) if w is None else w)
             # it.startTime is not set: SolveSteps does not read it (bitwise the same results without)
             it.currentTime = ts
             it.endTime = ts + span
@@ -644,6 +649,36 @@ class Plant:
             raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
         if self.sensors.active:
             self.sensors.update(self._true_channels(), dt)
+
+    @staticmethod
+    def _disturbance_chunks(dist, t0: float, hs: float, nsub: int) -> list[tuple[float, float, int, np.ndarray]]:
+        """Internal steps ``t0 + i hs`` grouped into runs with bitwise the same disturbance wrench.
+
+        One ``SolveSteps`` call per run gives the same states as one call per internal step (the
+        wrench is held over each internal step either way; the plant's dynamics do not read
+        Exudyn's clock): a step profile costs one call per macro step instead of ``nsub``.
+        """
+        out: list[tuple[float, float, int, np.ndarray]] = []
+        key = None
+        for i in range(nsub):
+            ts = t0 + i * hs
+            w = dist(ts)
+            b = w.tobytes()
+            if b == key:
+                a = out[-1]
+                out[-1] = (a[0], a[1] + hs, a[2] + 1, a[3])
+            else:
+                out.append((ts, hs, 1, w))
+                key = b
+        return out
+
+    def _apply_disturbance(self, w: np.ndarray) -> None:
+        """Set the object's disturbance loads to ``w`` (6), skipping the two Exudyn calls if unchanged."""
+        b = w.tobytes()
+        if b != self._w_set:
+            self._mbs.SetLoadParameter(self._load_f, "loadVector", w[:3])
+            self._mbs.SetLoadParameter(self._load_t, "loadVector", w[3:])
+            self._w_set = b
 
     def _true_channels(self) -> dict[str, np.ndarray]:
         """Views of the true ``q``, ``qd``, ``f`` (the sensor model copies what it keeps)."""

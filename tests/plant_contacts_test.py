@@ -56,6 +56,70 @@ def test_disturbance_schedule_piecewise_constant():
     assert abs(v[0]) < 1e-6 * abs(v[1]) + 1e-12
 
 
+class _CountingSolver:
+    """The plant's Exudyn solver behind a proxy that counts SolveSteps calls."""
+
+    def __init__(self, solver):
+        self.solver, self.calls = solver, 0
+
+    def __getattr__(self, name):
+        return getattr(self.__dict__["solver"], name)
+
+    def SolveSteps(self, *args):  # noqa: N802 - Exudyn's name
+        self.calls += 1
+        return self.solver.SolveSteps(*args)
+
+
+def test_disturbance_runs_of_equal_wrench_share_one_solver_call():
+    """A step profile over macro steps of two internal steps: one SolveSteps call per macro step
+    except where the wrench changes inside it, and the states of the plant stepped one internal
+    step per call (the wrench set at every internal step) to round-off."""
+    F = np.array([0.0, 10.0, 0.0, 0.0, 0.0, 0.0])
+
+    def push(t):
+        return F if t >= 0.01025 - 1e-12 else np.zeros(6)
+
+    a = build_plant("two_arm_humanoid", "two_hand", disturbance=push)
+    b = build_plant("two_arm_humanoid", "two_hand", disturbance=push)
+    h = a.step_size
+    assert h == 2.5e-4
+    a._solver = _CountingSolver(a._solver)
+    tau = 0.3 * np.sin(np.arange(a.nq))
+    for k in range(60):  # 30 ms; the push at 10.25 ms starts at the second internal step of macro step 20
+        a.step(tau, 2 * h)
+        b.step(tau, h)
+        b.step(tau, h)
+        if k == 19:
+            a_at, b_at = a.state_vector(), b.state_vector()
+    assert a._solver.calls == 61  # 60 macro steps, one of them split at the wrench change
+    for x, y in ((a_at, b_at), (a.state_vector(), b.state_vector())):
+        np.testing.assert_allclose(x, y, rtol=0, atol=1e-12 * np.max(np.abs(y)))
+    assert a.time == pytest.approx(b.time, abs=1e-15)
+    # the push moved the object: the comparison above is of a non-trivial motion
+    assert abs(a.measure()["object_velocity"][1]) > 1e-3
+
+
+def test_wrench_is_set_again_only_when_it_changes():
+    """The loads are written when the wrench changes (a callable may return new arrays)."""
+    calls = []
+    p = build_plant("two_arm_humanoid", "two_hand", disturbance=lambda t: np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0]))
+    mbs = p._mbs
+    real = mbs.SetLoadParameter
+
+    class Counting:
+        def __getattr__(self, name):
+            return getattr(mbs, name)
+
+        def SetLoadParameter(self, *args):  # noqa: N802 - Exudyn's name
+            calls.append(args[0])
+            return real(*args)
+
+    p._mbs = Counting()
+    for _ in range(10):
+        p.step(np.zeros(p.nq), 5e-4)
+    assert len(calls) == 2  # force and torque once, at the first step
+
+
 def test_torque_disturbance_rotates_the_object():
     p = build_plant("two_arm_humanoid", "two_hand", gravity=[0, 0, 0], joint_pd=HOLD,
                     disturbance=lambda t: np.array([0, 0, 0, 0.0, 0.0, 1.0]))
