@@ -170,9 +170,9 @@ class CompiledExchange:
     sources : tuple of numpy.ndarray
         The measurement arrays the calls read (measured keys, then object position and rotation).
     position, R : numpy.ndarray
-        Copies (3 and 3x3, views of the C structure) of the object pose of the last call that
-        passed the checks: the master's ``R_last`` and the pose of a failure row once
-        :attr:`checked` (a live plant's arrays already show the state a failed plant step left).
+        Copies (3 and 3x3, views of the C structure) of the object pose measured at the last call,
+        taken before its checks: the master's ``R_last`` once :attr:`checked`, and the pose of a
+        failure row (a live plant's arrays already show the state a failed plant step left).
     """
 
     def __init__(self, fmu: ControllerFMU, measured: Sequence[tuple[str, slice]], measurement: Mapping[str, np.ndarray],

@@ -340,7 +340,7 @@ class CoSimulation:
         bar = None
         m = replay = ex = None
         live = lean and plant.measurement_is_live  # fixed at the plant's construction
-        # the pose the checks last passed (a failure row's pose; the compiled exchange keeps its own)
+        # the pose measured at the current step (a failure row's pose; the compiled exchange keeps its own)
         pose_last = {"object_position": np.zeros(3), "object_R": np.zeros((3, 3))}
         self.exchange_path, self.exchange_fallback_step, self.exchange_reason = "python", None, None
         try:
@@ -374,8 +374,10 @@ class CoSimulation:
                         if ex is not None and not ex.same_measurement(m):
                             # other arrays than the first call's: the Python path from here on
                             max_qd, max_drift, max_rot = ex.trackers()
+                            np.copyto(pose_last["object_position"], ex.position)
+                            np.copyto(pose_last["object_R"], ex.R)
                             if ex.checked:
-                                state["R_last"] = ex.R
+                                state["R_last"] = pose_last["object_R"]
                             self.exchange_fallback_step = k
                             ex = None
                     if ex is None:
@@ -394,6 +396,10 @@ class CoSimulation:
                         if code:
                             raise self._exchange_failure(code, ex, fmu, t, qd_max, drift_max)
                 else:
+                    # this step's pose, kept as the compiled exchange keeps it (a live plant's
+                    # arrays move on with the plant step, a plant's buffers with the next call)
+                    np.copyto(pose_last["object_position"], m["object_position"])
+                    np.copyto(pose_last["object_R"], m["object_R"])
                     # divergence checks on the measurement (reductions into scratch buffers)
                     qdm = max(float(u_qd.max()), -float(u_qd.min()))
                     if not isfinite(float(u.sum())):
@@ -418,11 +424,7 @@ class CoSimulation:
                     rot = acos(min(1.0, max(-1.0, cr)))
                     if rot > max_rot:
                         max_rot = rot
-                    if live:  # a live plant's arrays move on with the plant step: keep the checked pose
-                        np.copyto(pose_last["object_position"], m["object_position"])
-                        np.copyto(pose_last["object_R"], R)
-                        R = pose_last["object_R"]
-                    state["R_last"] = R
+                    state["R_last"] = pose_last["object_R"]
                     # controller
                     fmu_set()
                     try:
@@ -483,13 +485,12 @@ class CoSimulation:
             max_qd, max_drift, max_rot = ex.trackers()
             if ex.checked:
                 state["R_last"] = ex.R
-                if live:
-                    m_fail = {**m, "object_position": ex.position, "object_R": ex.R}
-        elif live and state.get("R_last") is not None:
+                m_fail = {**m, "object_position": ex.position, "object_R": ex.R}
+        elif state.get("R_last") is not None:
             m_fail = {**m, **pose_last}
         if state["failure"] is not None and m is not None:
             # keep the last measurement (at the failure time) in the time series: q, qd, f from
-            # u, the pose the checks last passed (a live plant's arrays show the failed step)
+            # u, the pose measured at that step (a live plant's arrays show the failed step)
             try:
                 if rec.n == 0 or rec.time[-1] < state["t"]:
                     self._record(rec.row(state["t"]), u, y, m_fail, plant.measure_extras() if lean else m, sl_in,

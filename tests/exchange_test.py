@@ -92,10 +92,15 @@ class _Poisoned(_Wrapped):
         self.key, self.index, self.t_nan = key, index, t_nan
 
     def measure_control(self):
+        # its own buffers, the same at every call (a live plant's arrays are read-only views)
         m = self.plant.measure_control()
+        if not hasattr(self, "buf"):
+            self.buf = {k: np.array(v) for k, v in m.items()}
+        for k, v in m.items():
+            np.copyto(self.buf[k], v)
         if self.plant.time >= self.t_nan - 1e-12:
-            m[self.key][self.index] = math.nan
-        return m
+            self.buf[self.key][self.index] = math.nan
+        return self.buf
 
 
 _P = ctypes.c_void_p

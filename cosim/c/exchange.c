@@ -86,8 +86,8 @@ typedef struct cexch {
     double max_qd, max_drift, max_rot; /* trackers over the run (start at 0) */
     int64_t status;                /* status of the FMI call that failed */
     int64_t checked;               /* calls that passed the rotation check (the master's R_last) */
-    double pos_last[3], R_last[9]; /* copies of the pose of the last checked call: a live plant's
-                                      arrays move on with a failed plant step */
+    double pos_last[3], R_last[9]; /* copies of the pose measured at the last call (taken before
+                                      the checks): a live plant's arrays move on with the plant step */
 } cexch;
 
 /* numpy's pairwise summation of a contiguous float64 array (add.reduce). */
@@ -161,8 +161,6 @@ int cexch_resume(cexch *x, int64_t k)
         x->max_rot = rot;
     }
     x->checked += 1;
-    memcpy(x->pos_last, x->obj_pos, sizeof x->pos_last);
-    memcpy(x->R_last, x->obj_R, sizeof x->R_last);
 
     const double t = x->t0 + (double)k * x->H;
     int st;
@@ -211,6 +209,9 @@ int cexch_resume(cexch *x, int64_t k)
 /* One macro step at t_k = t0 + k H: copy, checks, FMU exchange. */
 int cexch_step(cexch *x, int64_t k)
 {
+    /* this step's measured pose, kept: a live plant's arrays move on with the plant step */
+    memcpy(x->pos_last, x->obj_pos, sizeof x->pos_last);
+    memcpy(x->R_last, x->obj_R, sizeof x->R_last);
     for (int64_t i = 0; i < x->n_copy; i++) {
         memcpy(x->u + x->copy_dst[i], x->copy_src[i], (size_t)x->copy_len[i] * sizeof(double));
     }
