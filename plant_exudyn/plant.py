@@ -572,7 +572,7 @@ class Plant:
         h = self.options.step_size
         nsub = max(1, int(math.ceil(dt / h - 1e-9)))
         hs = dt / nsub
-        mbs, solver, it = self._mbs, self._solver, self._it
+        mbs = self._mbs
         t0 = self._t
         self._n_steps += 1
         if self._tau_limit is not None and t0 >= self._sat_time - 1e-9:
@@ -585,32 +585,19 @@ class Plant:
         # without a contact break inside the step the solver runs the nsub internal steps in one
         # SolveSteps call, and with a disturbance one call per run of internal steps with the
         # same wrench (evaluated at every internal step, as always)
-        if breaks:
-            chunks = [(t0 + i * hs, hs, 1, None) for i in range(nsub)]
-        elif dist is not None:
-            chunks = self._disturbance_chunks(dist, t0, hs, nsub)
-        else:
-            chunks = ((t0, dt, nsub, None),)
-        for (ts, span, ns, w) in chunks:
-            while breaks and self._pending and self._pending[0]["time"] <= ts + 1e-9:
-                self._break_contact(self._pending.pop(0), ts)
-            if dist is not None:
-                self._apply_disturbance(dist(ts) if w is None else w)
-            # it.startTime is not set: SolveSteps does not read it (bitwise the same results without)
-            it.currentTime = ts
-            it.endTime = ts + span
-            hi = span / ns
-            if hi != self._h_set:  # SolveSteps keeps them (3 attribute sets fewer per macro step)
-                it.currentStepSize = hi
-                it.maxStepSize = hi
-                it.initialStepSize = hi
-                self._h_set = hi
-            try:
-                ok = solver.SolveSteps(mbs, self._sims)
-            except Exception as exc:  # noqa: BLE001
-                raise PlantError(ts, f"Exudyn solver raised: {exc}") from exc
-            if not ok:
-                raise PlantError(ts, f"Exudyn solver step failed: {solver.GetErrorString() or 'no convergence'}")
+        if breaks or dist is not None:
+            if breaks:
+                chunks = [(t0 + i * hs, hs, 1, None) for i in range(nsub)]
+            else:
+                chunks = self._disturbance_chunks(dist, t0, hs, nsub)
+            for (ts, span, ns, w) in chunks:
+                while breaks and self._pending and self._pending[0]["time"] <= ts + 1e-9:
+                    self._break_contact(self._pending.pop(0), ts)
+                if dist is not None:
+                    self._apply_disturbance(dist(ts) if w is None else w)
+                self._solve(ts, span, ns)
+        else:  # the co-simulation's usual step: one call, no chunk list
+            self._solve(t0, dt, nsub)
         # time as anchor + n * dt while dt repeats: t_k = k H exactly, no accumulated rounding
         if dt == self._clock[1]:
             self._clock[2] += 1
@@ -626,7 +613,8 @@ class Plant:
         if kern is not None:
             kern.evaluate_bound()
             self._f_version = self._version
-            dmax2, total, vmax = kern.checks.tolist()  # Python floats: cheaper to unpack and compare
+            c = kern.checks  # Python floats (item): cheaper to compare, and no list per step
+            dmax2, total, vmax = c.item(0), c.item(1), c.item(2)
         else:
             total = float(x.sum()) + float(v.sum())
             vmax = max(float(v.max()), -float(v.min())) if v.size else 0.0
@@ -649,6 +637,25 @@ class Plant:
             raise PlantError(self._t, f"contact deflection {math.sqrt(dmax2):.3g} m exceeds 0.5 m (the grasp came apart or diverged)")
         if self.sensors.active:
             self.sensors.update(self._true_channels(), dt)
+
+    def _solve(self, ts: float, span: float, ns: int) -> None:
+        """``ns`` internal steps of ``span / ns`` from ``ts`` in one ``SolveSteps`` call."""
+        it, solver = self._it, self._solver
+        # it.startTime is not set: SolveSteps does not read it (bitwise the same results without)
+        it.currentTime = ts
+        it.endTime = ts + span
+        hi = span / ns
+        if hi != self._h_set:  # SolveSteps keeps them (3 attribute sets fewer per macro step)
+            it.currentStepSize = hi
+            it.maxStepSize = hi
+            it.initialStepSize = hi
+            self._h_set = hi
+        try:
+            ok = solver.SolveSteps(self._mbs, self._sims)
+        except Exception as exc:  # noqa: BLE001
+            raise PlantError(ts, f"Exudyn solver raised: {exc}") from exc
+        if not ok:
+            raise PlantError(ts, f"Exudyn solver step failed: {solver.GetErrorString() or 'no convergence'}")
 
     @staticmethod
     def _disturbance_chunks(dist, t0: float, hs: float, nsub: int) -> list[tuple[float, float, int, np.ndarray]]:
