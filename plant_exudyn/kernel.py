@@ -9,6 +9,11 @@ robot's C rigid-body model (``robot_model/c/rbd.c``, the one the controller FMU 
 with the ``robot_data.c`` generated from the same URDF by :mod:`robot_model.codegen`) and the
 spring-damper laws of the plant's connectors.
 
+A second entry point gives the recorded extras of :meth:`plant_exudyn.plant.Plant.measure_extras`
+(object velocity and angular velocity, contact deflections and relative velocities, 16 marker and
+2 node outputs through Exudyn) from the same state in one call
+(:meth:`ContactKernel.evaluate_extras_bound`); the per-step call is unchanged by it.
+
 Build: the C files are generated and compiled on first use (:mod:`robot_model.cbuild`: the
 compiler and flags of the FMU build) into ``plant_kernel/<hash>/`` of the build cache
 (:func:`robot_model.cbuild.cache_root`), keyed by the hash of the exact sources and flags.
@@ -52,7 +57,8 @@ def kernel_library(robot) -> ctypes.CDLL:
     Returns
     -------
     ctypes.CDLL
-        with ``plant_kernel_eval`` and the size queries ``plant_kernel_nq/nx/nc/rows``.
+        with ``plant_kernel_eval``, ``plant_kernel_extras`` and the size queries
+        ``plant_kernel_nq/nx/nc/rows`` (and every other function of its sources, e.g. ``mat3_rotvec``).
 
     Raises
     ------
@@ -80,8 +86,9 @@ def kernel_library(robot) -> ctypes.CDLL:
             os.replace(part, out)
     lib = ctypes.CDLL(str(out))
     P = ctypes.c_void_p
-    lib.plant_kernel_eval.argtypes = (P, P, P, P, P)
-    lib.plant_kernel_eval.restype = ctypes.c_int
+    for fn in ("plant_kernel_eval", "plant_kernel_extras"):
+        getattr(lib, fn).argtypes = (P, P, P, P, P)
+        getattr(lib, fn).restype = ctypes.c_int
     for fn in ("plant_kernel_nq", "plant_kernel_nx", "plant_kernel_nc", "plant_kernel_rows"):
         getattr(lib, fn).restype = ctypes.c_int
     _LIBS[key] = lib
@@ -119,6 +126,11 @@ class ContactKernel:
     checks : numpy.ndarray
         ``[dmax2, sum, vmax]`` of the last call: largest squared contact-point distance, sum of
         all entries of ``x`` and ``v`` (not finite if one is not), largest ``|v_i|``.
+    extras : numpy.ndarray
+        (6 + 2 nx) output of :meth:`evaluate_extras` / :meth:`evaluate_extras_bound`, world
+        frame; its views ``object_velocity`` (3, COM), ``object_omega`` (3), ``deflection`` (nx:
+        per contact object-side minus robot-side contact point, hands also ``A0 log(A0^T A1)``)
+        and ``relative_velocity`` (nx: object side minus robot side, linear and, hands, angular).
     """
 
     def __init__(self, robot, n_ode2: int, object_index: int, object_reference, object_offset,
@@ -143,9 +155,17 @@ class ContactKernel:
         self.position = self._out[nx:nx + 3]
         self.R = self._out[nx + 3:nx + 12].reshape(3, 3)
         self.checks = self._out[nx + 12:nx + 15]
+        self.extras = np.zeros(6 + 2 * nx)
+        self.object_velocity = self.extras[:3]
+        self.object_omega = self.extras[3:6]
+        self.deflection = self.extras[6:6 + nx]
+        self.relative_velocity = self.extras[6 + nx:]
         self._fn = lib.plant_kernel_eval
+        self._xfn = lib.plant_kernel_extras
         self._args = tuple(a.ctypes.data for a in (self.x, self.v, self._ipar, self._dpar, self._out))
+        self._xargs = (*self._args[:4], self.extras.ctypes.data)
         self._bound: tuple | None = None
+        self._xbound: tuple | None = None
         self._bound_arrays: tuple = ()
 
     def evaluate(self, x: np.ndarray, v: np.ndarray) -> None:
@@ -181,6 +201,7 @@ class ContactKernel:
                 raise ValueError(f"bind: {name} must be a C-contiguous float64 vector of {n} entries")
         self._bound_arrays = (x, v)
         self._bound = (x.ctypes.data, v.ctypes.data, *self._args[2:])
+        self._xbound = (x.ctypes.data, v.ctypes.data, *self._xargs[2:])
 
     def evaluate_bound(self) -> None:
         """Run the kernel on the vectors of the last :meth:`bind` (no copies; results as :meth:`evaluate`).
@@ -193,3 +214,25 @@ class ContactKernel:
         if self._bound is None:
             raise RuntimeError("ContactKernel.evaluate_bound: call bind(x, v) first")
         self._fn(*self._bound)
+
+    def evaluate_extras(self, x: np.ndarray, v: np.ndarray) -> None:
+        """Copy the state ``x``, ``v`` in and compute the recorded extras into :attr:`extras`.
+
+        Does not touch :attr:`f`, the pose or :attr:`checks` (a separate C entry point,
+        ``plant_kernel_extras``).
+        """
+        np.copyto(self.x, x)
+        np.copyto(self.v, v)
+        self._xfn(*self._xargs)
+
+    def evaluate_extras_bound(self) -> None:
+        """The recorded extras on the vectors of the last :meth:`bind` (no copies), into :attr:`extras`.
+
+        Raises
+        ------
+        RuntimeError
+            if :meth:`bind` was never called.
+        """
+        if self._xbound is None:
+            raise RuntimeError("ContactKernel.evaluate_extras_bound: call bind(x, v) first")
+        self._xfn(*self._xbound)

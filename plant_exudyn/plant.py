@@ -674,15 +674,38 @@ class Plant:
         self._f_version = self._version
         return self._f
 
-    def _contact_data(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Contact wrenches on the object, deflections and relative velocities (world frame)."""
+    def _extras(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The recorded extras of the current state: object velocity and angular velocity, contact
+        deflections and relative velocities (world frame; arrays the caller copies).
+
+        Rigid object: one call of the contact kernel's second entry point on the state views
+        (:meth:`plant_exudyn.kernel.ContactKernel.evaluate_extras_bound`), into the kernel's
+        buffers; otherwise (flexible object, arms alone) :meth:`_exudyn_extras`.
+        """
+        k = self._kernel
+        if k is None:
+            return self._exudyn_extras()
+        k.evaluate_extras_bound()
+        return k.object_velocity, k.object_omega, k.deflection, k.relative_velocity
+
+    def _exudyn_extras(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_extras` from Exudyn's marker and node outputs (cached per state).
+
+        The flexible object's path (its mid node and the beam-end markers), and for the rigid
+        object the reference the kernel is tested against (``tests/plant_kernel_extras_test.py``):
+        per contact ``p1 - p0`` and ``v1 - v0`` of the markers' ``Position`` / ``Velocity``;
+        hands also ``A0 @ rotation_vector(A0.T @ A1)`` of their ``RotationMatrix`` and ``w1 - w0``
+        of their ``AngularVelocity``; the node's ``Velocity`` and ``AngularVelocity``.  Without an
+        object: NaN velocities and zero deflections.
+        """
         if self._cache is not None and self._cache[0] == self._version:
             return self._cache[1]
         nx = self.nx
-        f, dx, dv = self._contact_wrenches().copy(), np.zeros(nx), np.zeros(nx)
-        self._cache = (self._version, (f, dx, dv))
+        dx, dv = np.zeros(nx), np.zeros(nx)
         if not self._has_object:
-            return f, dx, dv
+            out = (np.full(3, np.nan), np.full(3, np.nan), dx, dv)
+            self._cache = (self._version, out)
+            return out
         mbs, OV = self._mbs, self._OV
         r = self.robot.contact_rows
         for i, (cs, m0, m1) in enumerate(self._contacts):
@@ -698,7 +721,10 @@ class Plant:
                 A1 = mbs.GetMarkerOutput(m1, OV.RotationMatrix).reshape(3, 3)
                 dx[a + 3:a + 6] = A0 @ rotation_vector(A0.T @ A1)
                 dv[a + 3:a + 6] = mbs.GetMarkerOutput(m1, OV.AngularVelocity) - mbs.GetMarkerOutput(m0, OV.AngularVelocity)
-        return f, dx, dv
+        nd = self._obj_node
+        out = (np.array(mbs.GetNodeOutput(nd, OV.Velocity)), np.array(mbs.GetNodeOutput(nd, OV.AngularVelocity)), dx, dv)
+        self._cache = (self._version, out)
+        return out
 
     def measure(self) -> dict[str, np.ndarray]:
         """Measurements and true object state at the current time (all copies).
@@ -721,22 +747,21 @@ class Plant:
         mbs, OV = self._mbs, self._OV
         x = mbs.systemData.GetODE2Coordinates()
         v = mbs.systemData.GetODE2Coordinates_t()
-        f, dx, dv = (a.copy() for a in self._contact_data())
+        f = self._contact_wrenches().copy()
+        vel, om, dx, dv = (a.copy() for a in self._extras())
         true = {"q": x[: self.nq], "qd": v[: self.nq], "f": f}
         meas = self.sensors.apply(true) if self.sensors.active else {k: np.array(val) for k, val in true.items()}
         if self.sensors.dropouts:
             self._drop_sensor(meas)
         if self._has_object:
             nd = self._obj_node
-            if self._kernel is not None:  # the pose measure_control gives (evaluated by _contact_data)
+            if self._kernel is not None:  # the pose measure_control gives (evaluated by _contact_wrenches)
                 pos, R = self._kernel.position.copy(), self._kernel.R.copy()
             else:
                 pos = np.array(mbs.GetNodeOutput(nd, OV.Position))
                 R = np.array(mbs.GetNodeOutput(nd, OV.RotationMatrix)).reshape(3, 3) @ self._obj_Roff
-            vel = np.array(mbs.GetNodeOutput(nd, OV.Velocity))
-            om = np.array(mbs.GetNodeOutput(nd, OV.AngularVelocity))
         else:
-            pos, vel, om, R = np.full(3, np.nan), np.full(3, np.nan), np.full(3, np.nan), np.full((3, 3), np.nan)
+            pos, R = np.full(3, np.nan), np.full((3, 3), np.nan)
         meas.update(object_position=pos, object_R=R, object_velocity=vel, object_omega=om,
                     contact_deflection=dx, contact_velocity=dv)
         return meas
@@ -808,16 +833,12 @@ class Plant:
         -------
         dict
             ``object_velocity``, ``object_omega`` (3 each) and ``contact_deflection``,
-            ``contact_velocity`` (nx each), as in :meth:`measure`; the sensor model is not touched.
+            ``contact_velocity`` (nx each), as in :meth:`measure` (bitwise); the sensor model is
+            not touched.  Rigid object: one call of the contact kernel (:meth:`_extras`).
         """
-        _, dx, dv = self._contact_data()
-        if self._has_object:
-            mbs, OV, nd = self._mbs, self._OV, self._obj_node
-            vel = np.array(mbs.GetNodeOutput(nd, OV.Velocity))
-            om = np.array(mbs.GetNodeOutput(nd, OV.AngularVelocity))
-        else:
-            vel, om = np.full(3, np.nan), np.full(3, np.nan)
-        return {"object_velocity": vel, "object_omega": om, "contact_deflection": dx.copy(), "contact_velocity": dv.copy()}
+        vel, om, dx, dv = self._extras()
+        return {"object_velocity": vel.copy(), "object_omega": om.copy(), "contact_deflection": dx.copy(),
+                "contact_velocity": dv.copy()}
 
     def _restart(self) -> None:
         """Re-initialize the implicit solver at the current state (consistent accelerations)."""

@@ -1,5 +1,10 @@
-/* The plant's per-step contact kernel: contact wrenches, deflection check and object pose
- * from the ODE2 state vectors, in one call (plant_exudyn/kernel.py loads it by ctypes).
+/* The plant's contact kernel (plant_exudyn/kernel.py loads it by ctypes), two entry points on
+ * the ODE2 state vectors:
+ *   plant_kernel_eval    per macro step: contact wrenches, deflection check and object pose;
+ *   plant_kernel_extras  at record instants: object velocity and angular velocity, contact
+ *                        deflections and relative velocities (Plant.measure_extras).
+ * Both take their contact kinematics from contact_motion() below, so the per-step call does
+ * no more work than before the extras existed.
  *
  * Kinematics of the arms: the robot's C rigid-body model (robot_model/c/rbd.c, the controller's too, on
  * the robot_data.c generated from the same URDF as Exudyn's kinematic tree).  The object is
@@ -53,15 +58,68 @@ static void rot_xyz(const double R[9], double a[3])
     }
 }
 
+/* The object node's state: position po, rotation Rn (node frame), COM velocity vo and
+ * angular velocity wo, world frame (the node's velocity coordinates are v world, omega body). */
+typedef struct {
+    double po[3], vo[3], wo[3], Rn[9];
+} ObjectState;
+
+static void object_state(const double *x, const double *v, int io, const double *dpar, ObjectState *o)
+{
+    const double *refp = dpar, *refr = dpar + 3;
+    double psi[3], wb[3];
+    int k;
+    for (k = 0; k < 3; ++k) {
+        o->po[k] = refp[k] + x[io + k];
+        psi[k] = refr[k] + x[io + 3 + k];
+        o->vo[k] = v[io + k];
+        wb[k] = v[io + 3 + k];
+    }
+    mat3_rotvec_to_R(psi, o->Rn);
+    mat3_vec(o->Rn, wb, o->wo);
+}
+
+/* Contact c's relative motion, world frame: dx = p1 - p0, dv = v1 - v0 of the contact points
+ * (0 robot side, 1 object side), and for rigid contacts (KCROWS == 6) the marker rotations
+ * A0, A1 and dw = w1 - w0.  The one place both entry points take it from. */
+typedef struct {
+    double dx[3], dv[3], A0[9], A1[9], dw[3];
+} ContactMotion;
+
+static void contact_motion(const RbdData *d, const ObjectState *o, const double *cpose, int c, ContactMotion *m)
+{
+    const RobotContact *ct = &robot_contacts[c];
+    const int pa = ct->parent;
+    const double *R1l = cpose + 12 * c, *p1l = cpose + 12 * c + 9;
+    double p0[3], r0[3], v0[3], r1[3], p1[3], v1[3];
+    int k;
+    mat3_vec(d->R[pa], ct->p, r0);
+    vec3_cross(d->w[pa], r0, v0);
+    mat3_vec(o->Rn, p1l, r1);
+    vec3_cross(o->wo, r1, v1);
+    for (k = 0; k < 3; ++k) {
+        p0[k] = d->p[pa][k] + r0[k];
+        v0[k] += d->v[pa][k];
+        p1[k] = o->po[k] + r1[k];
+        v1[k] += o->vo[k];
+        m->dx[k] = p1[k] - p0[k];
+        m->dv[k] = v1[k] - v0[k];
+    }
+    if (KCROWS == 6) {
+        mat3_mul(d->R[pa], ct->R, m->A0);
+        mat3_mul(o->Rn, R1l, m->A1);
+        for (k = 0; k < 3; ++k) m->dw[k] = o->wo[k] - d->w[pa][k];
+    }
+}
+
 /* returns 0; -1 if ROBOT_NC == 0 (nothing to compute) */
 int plant_kernel_eval(const double *x, const double *v, const int *ipar, const double *dpar, double *out)
 {
     RbdData d;
-    const int io = ipar[0];
-    const double *refp = dpar, *refr = dpar + 3, *Roff = dpar + 6;
+    ObjectState o;
+    const double *Roff = dpar + 6;
     const double *cpose = dpar + 15;
     const double *cpar = dpar + 15 + 12 * ROBOT_NC;
-    double psi[3], Rn[9], po[3], vo[3], wo[3], wb[3];
     double dmax2 = 0.0;
     int c, k;
     if (ROBOT_NC == 0) return -1;
@@ -77,54 +135,65 @@ int plant_kernel_eval(const double *x, const double *v, const int *ipar, const d
         out[KNX + 14] = vmax;
     }
     rbd_forward(x, v, &d);
-    for (k = 0; k < 3; ++k) {
-        po[k] = refp[k] + x[io + k];
-        psi[k] = refr[k] + x[io + 3 + k];
-        vo[k] = v[io + k];
-        wb[k] = v[io + 3 + k];
-    }
-    mat3_rotvec_to_R(psi, Rn);
-    mat3_vec(Rn, wb, wo);
-    memcpy(out + KNX, po, sizeof po);
-    mat3_mul(Rn, Roff, out + KNX + 3);
+    object_state(x, v, ipar[0], dpar, &o);
+    memcpy(out + KNX, o.po, sizeof o.po);
+    mat3_mul(o.Rn, Roff, out + KNX + 3);
     for (c = 0; c < ROBOT_NC; ++c) {
-        const RobotContact *ct = &robot_contacts[c];
-        const int pa = ct->parent;
-        const double *R1l = cpose + 12 * c, *p1l = cpose + 12 * c + 9;
         const double kk = cpar[4 * c], dd = cpar[4 * c + 1];
-        double A0[9], p0[3], r0[3], v0[3], r1[3], p1[3], v1[3], dx[3], dv[3];
         double *f = out + c * KCROWS;
-        mat3_vec(d.R[pa], ct->p, r0);
-        vec3_cross(d.w[pa], r0, v0);
-        mat3_vec(Rn, p1l, r1);
-        vec3_cross(wo, r1, v1);
-        for (k = 0; k < 3; ++k) {
-            p0[k] = d.p[pa][k] + r0[k];
-            v0[k] += d.v[pa][k];
-            p1[k] = po[k] + r1[k];
-            v1[k] += vo[k];
-            dx[k] = p1[k] - p0[k];
-            dv[k] = v1[k] - v0[k];
-        }
+        ContactMotion m;
+        contact_motion(&d, &o, cpose, c, &m);
         if (kk != 0.0 || dd != 0.0 || (KCROWS == 6 && (cpar[4 * c + 2] != 0.0 || cpar[4 * c + 3] != 0.0))) {
             /* a contact with all parameters 0 (a broken contact) holds nothing: not checked */
-            const double s = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2];
+            const double s = m.dx[0] * m.dx[0] + m.dx[1] * m.dx[1] + m.dx[2] * m.dx[2];
             if (s > dmax2 || s != s) dmax2 = s;
         }
-        for (k = 0; k < 3; ++k) f[k] = -(kk * dx[k] + dd * dv[k]);
+        for (k = 0; k < 3; ++k) f[k] = -(kk * m.dx[k] + dd * m.dv[k]);
         if (KCROWS == 6) {
             const double kr = cpar[4 * c + 2], dr = cpar[4 * c + 3];
-            double A1[9], Rr[9], ang[3], tl[3], dw[3];
-            mat3_mul(d.R[pa], ct->R, A0);
-            mat3_mul(Rn, R1l, A1);
-            mat3_tmul(A0, A1, Rr);
-            for (k = 0; k < 3; ++k) dw[k] = wo[k] - d.w[pa][k];
+            double Rr[9], ang[3], tl[3];
+            mat3_tmul(m.A0, m.A1, Rr);
             rot_xyz(Rr, ang);
             for (k = 0; k < 3; ++k) tl[k] = kr * ang[k];
-            mat3_vec(A0, tl, ang);
-            for (k = 0; k < 3; ++k) f[3 + k] = -(ang[k] + dr * dw[k]);
+            mat3_vec(m.A0, tl, ang);
+            for (k = 0; k < 3; ++k) f[3 + k] = -(ang[k] + dr * m.dw[k]);
         }
     }
     out[KNX + 12] = dmax2;
+    return 0;
+}
+
+/* The recorded extras (Plant.measure_extras), same inputs as plant_kernel_eval (the contact
+ * parameters are not read).  Outputs, world frame: out[0 .. 2] object COM velocity,
+ * out[3 .. 5] object angular velocity, out[6 .. 6+NX-1] contact deflections (per contact
+ * dx = p1 - p0; hands also A0 log(A0^T A1), the rotation vector of the relative rotation in
+ * world axes, mat3_rotvec: angle in [0, pi]), out[6+NX .. 6+2NX-1] relative velocities (per
+ * contact v1 - v0; hands also w1 - w0).  Returns 0; -1 if ROBOT_NC == 0. */
+int plant_kernel_extras(const double *x, const double *v, const int *ipar, const double *dpar, double *out)
+{
+    RbdData d;
+    ObjectState o;
+    const double *cpose = dpar + 15;
+    double *dxo = out + 6, *dvo = out + 6 + KNX;
+    int c, k;
+    if (ROBOT_NC == 0) return -1;
+    rbd_forward(x, v, &d);
+    object_state(x, v, ipar[0], dpar, &o);
+    memcpy(out, o.vo, sizeof o.vo);
+    memcpy(out + 3, o.wo, sizeof o.wo);
+    for (c = 0; c < ROBOT_NC; ++c) {
+        double *dxc = dxo + c * KCROWS, *dvc = dvo + c * KCROWS;
+        ContactMotion m;
+        contact_motion(&d, &o, cpose, c, &m);
+        memcpy(dxc, m.dx, sizeof m.dx);
+        memcpy(dvc, m.dv, sizeof m.dv);
+        if (KCROWS == 6) {
+            double Rr[9], lg[3];
+            mat3_tmul(m.A0, m.A1, Rr);
+            mat3_rotvec(Rr, lg);
+            mat3_vec(m.A0, lg, dxc + 3);
+            for (k = 0; k < 3; ++k) dvc[3 + k] = m.dw[k];
+        }
+    }
     return 0;
 }
