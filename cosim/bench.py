@@ -5,8 +5,10 @@ repetition (the machine is shared: absolute figures move with its load, in-run r
 less).  Keys of ``bench.json`` (see ``docs/cosim.md``):
 
 ``solve_steps_us``
-    Exudyn's ``SolveSteps`` alone per macro step: the paper plant driven by the torque
-    trajectory recorded in the same repetition's co-simulation (set the torques, ``SolveSteps``).
+    Exudyn's ``SolveSteps`` alone per macro step: a second paper plant driven by the torques of
+    the same repetition's co-simulation (set the torques, ``SolveSteps``), replayed in blocks of
+    200 macro steps between the co-simulation's steps so that both figures of the ratio see the
+    same moments of the shared machine (the replay's time is taken out of ``cosim_step_us``).
 ``plant_step_us``
     ``plant.step`` plus the measurement the controller needs (``plant.measure_control``).
 ``cosim_step_us``
@@ -58,11 +60,12 @@ class _TimedPlant:
     protocols (:class:`cosim.protocols.LeanPlant`) and the master takes the same lean path.
     """
 
-    def __init__(self, plant: Any, n: int) -> None:
+    def __init__(self, plant: Any, n: int, replay: "_Replay | None" = None) -> None:
         self.plant = plant
         self.taus = np.zeros((n, plant.nq))
         self.k = 0
         self.t_step = 0.0
+        self.replay = replay
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.__dict__["plant"], name)
@@ -95,12 +98,45 @@ class _TimedPlant:
         t0 = time.perf_counter()
         self.plant.step(tau, dt)
         self.t_step += time.perf_counter() - t0
+        if self.replay is not None and self.k % self.replay.block == 0:
+            self.replay.run(self.taus[self.k - self.replay.block:self.k], self.k - self.replay.block)
+
+
+class _Replay:
+    """``SolveSteps`` alone on a second, fresh plant driven by the co-simulation's torques.
+
+    It runs in blocks of ``block`` macro steps between the co-simulation's own steps, so the two
+    figures of a ratio are measured at the same moments of a shared machine (its load changes
+    within a second); ``t_solve`` is the replay's time and is taken out of the co-simulation's.
+    """
+
+    def __init__(self, plant: Any, H: float, block: int = 200) -> None:
+        self.plant, self.H, self.block = plant, H, block
+        self.t_solve = 0.0
+        it = plant.solver.it
+        nsub = max(1, int(np.ceil(H / plant.step_size - 1e-9)))
+        it.currentStepSize = it.maxStepSize = it.initialStepSize = H / nsub  # kept by SolveSteps
+
+    def run(self, taus: np.ndarray, k0: int) -> None:
+        """Replay the torques of macro steps ``k0, k0 + 1, ...`` (timed)."""
+        p, H = self.plant, self.H
+        mbs, solver, sims, apply_tau, it = p.mbs, p.solver, p.simulation_settings, p.apply_joint_torques, p.solver.it
+        t0 = time.perf_counter()
+        for i in range(len(taus)):
+            ts = (k0 + i) * H
+            it.currentTime = ts
+            it.endTime = ts + H
+            apply_tau(taus[i])
+            solver.SolveSteps(mbs, sims)
+        self.t_solve += time.perf_counter() - t0
 
 
 def _cosim_figures(steps: int, exchange: str = "auto") -> dict[str, float]:
     """One co-simulation of paper-position-only over ``steps`` macro steps, and the replay of its torques.
 
-    ``exchange`` is the master's per-step exchange (:class:`cosim.master.CoSimulation`).
+    The replay (:class:`_Replay`) runs interleaved with the co-simulation in blocks of 200 macro
+    steps; its time is subtracted from the co-simulation's wall time.  ``exchange`` is the
+    master's per-step exchange (:class:`cosim.master.CoSimulation`).
     """
     from plant_exudyn import build_plant
 
@@ -111,9 +147,10 @@ def _cosim_figures(steps: int, exchange: str = "auto") -> dict[str, float]:
     H = sc0.macro_step
     sc = load_scenario(PAPER, {"simulation.t_end": steps * H})
     box: dict[str, _TimedPlant] = {}
+    replay = _Replay(build_plant(sc.robot_model, sc.grasp, **sc.plant), H)
 
     def factory(robot, grasp, **opts):
-        box["p"] = _TimedPlant(build_plant(robot, grasp, **opts), steps)
+        box["p"] = _TimedPlant(build_plant(robot, grasp, **opts), steps, replay)
         return box["p"]
 
     res = CoSimulation(sc, plant_factory=factory, exchange=exchange).run()
@@ -121,24 +158,13 @@ def _cosim_figures(steps: int, exchange: str = "auto") -> dict[str, float]:
         raise RuntimeError(f"bench: {PAPER} failed: {res.summary['failure']}")
     tp = box["p"]
     n = tp.k
-    cosim_us = res.summary["wall_time_s"] / n * 1e6
+    inside = replay.t_solve  # the blocks that ran inside the co-simulation's wall time
+    rest = n % replay.block
+    if rest:  # the last partial block, after the loop
+        replay.run(tp.taus[n - rest:n], n - rest)
+    cosim_us = (res.summary["wall_time_s"] - inside) / n * 1e6
     plant_us = tp.t_step / n * 1e6
-    # SolveSteps alone on a fresh plant, driven by the recorded torques
-    p = build_plant(sc.robot_model, sc.grasp, **sc.plant)
-    mbs, solver, sims, apply_tau = p.mbs, p.solver, p.simulation_settings, p.apply_joint_torques
-    it = solver.it
-    h = p.step_size
-    nsub = max(1, int(np.ceil(H / h - 1e-9)))
-    taus = tp.taus[:n]
-    t0 = time.perf_counter()
-    for k in range(n):
-        ts = k * H
-        it.currentTime = ts
-        it.endTime = ts + H
-        it.currentStepSize = it.maxStepSize = it.initialStepSize = H / nsub
-        apply_tau(taus[k])
-        solver.SolveSteps(mbs, sims)
-    solve_us = (time.perf_counter() - t0) / n * 1e6
+    solve_us = replay.t_solve / n * 1e6
     return {"solve_steps_us": solve_us, "plant_step_us": plant_us, "cosim_step_us": cosim_us,
             "overhead_ratio": cosim_us / solve_us}
 
