@@ -23,15 +23,13 @@ from __future__ import annotations
 
 import ctypes
 import functools
-import hashlib
 import operator
-import os
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from robot_model.cbuild import CFLAGS, SANITIZE_FLAGS, cache_root, compile_shared, sanitize_enabled
+from robot_model.cbuild import cached_shared
 
 from .fmu_io import ControllerFMU
 
@@ -87,20 +85,10 @@ def exchange_library() -> ctypes.CDLL:
     from fmu_controller.build import fmi_include_dir
 
     inc = fmi_include_dir(3)
-    flags = (*CFLAGS, *SANITIZE_FLAGS) if sanitize_enabled() else CFLAGS
-    h = hashlib.sha256(" ".join(flags).encode())
-    h.update(EXCHANGE_SOURCE.name.encode() + b"\0" + EXCHANGE_SOURCE.read_bytes())
-    for name in _HEADERS:
-        h.update(name.encode() + b"\0" + (inc / name).read_bytes())
-    key = h.hexdigest()[:16]
-    if key in _LIBS:
-        return _LIBS[key]
-    out = cache_root() / "cosim_exchange" / key / "cosim_exchange.so"
-    if not out.is_file():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        part = out.parent / f".cosim_exchange.{os.getpid()}.so"  # concurrent builders: atomic rename
-        compile_shared(EXCHANGE_SOURCE.parent, [EXCHANGE_SOURCE.name], part, extra_flags=("-I", str(inc)))
-        os.replace(part, out)
+    out = cached_shared("cosim_exchange", EXCHANGE_SOURCE.parent, [EXCHANGE_SOURCE.name],
+                        [EXCHANGE_SOURCE, *(inc / name for name in _HEADERS)], extra_flags=("-I", str(inc)))
+    if str(out) in _LIBS:
+        return _LIBS[str(out)]
     lib = ctypes.CDLL(str(out))
     for fn in (lib.cexch_step, lib.cexch_resume):
         fn.argtypes = (_P, _I)
@@ -116,7 +104,7 @@ def exchange_library() -> ctypes.CDLL:
     if got != nf or lay.tolist() != want:
         raise RuntimeError(f"cosim/c/exchange.c: struct cexch has {got} fields at {lay.tolist()}, "
                            f"the ctypes mirror {nf} at {want}")
-    _LIBS[key] = lib
+    _LIBS[str(out)] = lib
     return lib
 
 

@@ -16,7 +16,7 @@ A second entry point gives the recorded extras of :meth:`plant_exudyn.plant.Plan
 
 Build: the C files are generated and compiled on first use (:mod:`robot_model.cbuild`: the
 compiler and flags of the FMU build) into ``plant_kernel/<hash>/`` of the build cache
-(:func:`robot_model.cbuild.cache_root`), keyed by the hash of the exact sources and flags.
+(:func:`robot_model.cbuild.cached_shared`), keyed by the hash of the exact sources and flags.
 Everything comes from :mod:`robot_model`; the plant never imports the controller package.
 
 The contact parameters ``k, d, kr, dr`` are an input of every call (:meth:`ContactKernel.params`),
@@ -26,15 +26,13 @@ evaluation.
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
 import shutil
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from robot_model.cbuild import C_DIR, CFLAGS, SANITIZE_FLAGS, cache_root, compile_shared, sanitize_enabled
+from robot_model.cbuild import C_DIR, cached_shared
 from robot_model.codegen import write_robot_data
 
 __all__ = ["ContactKernel", "kernel_library", "KERNEL_SOURCE"]
@@ -71,19 +69,9 @@ def kernel_library(robot) -> ctypes.CDLL:
             shutil.copy2(C_DIR / name, src / name)
         write_robot_data(robot, src)
         shutil.copy2(KERNEL_SOURCE, src / KERNEL_SOURCE.name)
-        flags = (*CFLAGS, *SANITIZE_FLAGS) if sanitize_enabled() else CFLAGS
-        h = hashlib.sha256(" ".join(flags).encode())
-        for name in (*_NAMES, *_HEADERS):
-            h.update(name.encode() + b"\0" + (src / name).read_bytes())
-        key = h.hexdigest()[:16]
-        if key in _LIBS:
-            return _LIBS[key]
-        out = cache_root() / "plant_kernel" / key / "plant_kernel.so"
-        if not out.is_file():
-            out.parent.mkdir(parents=True, exist_ok=True)
-            part = out.parent / f".plant_kernel.{os.getpid()}.so"  # concurrent builders: atomic rename
-            compile_shared(src, _NAMES, part)
-            os.replace(part, out)
+        out = cached_shared("plant_kernel", src, _NAMES, [src / name for name in (*_NAMES, *_HEADERS)])
+        if str(out) in _LIBS:
+            return _LIBS[str(out)]
     lib = ctypes.CDLL(str(out))
     P = ctypes.c_void_p
     for fn in ("plant_kernel_eval", "plant_kernel_extras"):
@@ -91,7 +79,7 @@ def kernel_library(robot) -> ctypes.CDLL:
         getattr(lib, fn).restype = ctypes.c_int
     for fn in ("plant_kernel_nq", "plant_kernel_nx", "plant_kernel_nc", "plant_kernel_rows"):
         getattr(lib, fn).restype = ctypes.c_int
-    _LIBS[key] = lib
+    _LIBS[str(out)] = lib
     return lib
 
 

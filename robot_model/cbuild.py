@@ -13,13 +13,14 @@ finding aborts); see ``tests/sanitize.sh``.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import subprocess
 from pathlib import Path
 from typing import Sequence
 
-__all__ = ["C_DIR", "CFLAGS", "CACHE_ENV", "cache_root", "SANITIZE_ENV", "SANITIZE_FLAGS", "BuildError",
+__all__ = ["C_DIR", "CFLAGS", "CACHE_ENV", "cache_root", "SANITIZE_ENV", "SANITIZE_FLAGS", "BuildError", "cached_shared",
            "sanitize_enabled", "find_compiler", "compile_shared"]
 
 #: The robot's hand-written C sources (``mat3.[ch]``, ``rbd.[ch]``).
@@ -117,3 +118,43 @@ def compile_shared(src_dir: Path, names: Sequence[str], out_path: Path, extra_fl
     if res.returncode != 0:
         raise BuildError(f"C compilation failed ({' '.join(cmd)}):\n{res.stdout}{res.stderr}")
     return out_path
+
+
+def cached_shared(kind: str, src_dir: Path, names: Sequence[str], hashed: Sequence[Path],
+                  extra_flags: Sequence[str] = ()) -> Path:
+    """Compile ``names`` of ``src_dir`` once into ``<cache_root>/<kind>/<hash>/<kind>.so``; return its path.
+
+    The hash covers the flags (with the sanitizer switch) and the name and bytes of every file in
+    ``hashed``, so a changed source or flag gives a new library and an unchanged one is a cache
+    hit.  A concurrent builder writes a private file and renames it into place (atomic).
+
+    Parameters
+    ----------
+    kind : str
+        Library name and cache folder (``"plant_kernel"``, ``"cosim_exchange"``).
+    src_dir : path-like
+        Directory of the sources (see :func:`compile_shared`).
+    names : sequence of str
+        The C files to compile.
+    hashed : sequence of path-like
+        Every file the build reads (sources and headers), in a fixed order.
+    extra_flags : sequence of str
+        Flags after :data:`CFLAGS` (hashed too).
+
+    Raises
+    ------
+    BuildError
+        As :func:`compile_shared`.
+    """
+    flags = (*CFLAGS, *SANITIZE_FLAGS, *extra_flags) if sanitize_enabled() else (*CFLAGS, *extra_flags)
+    h = hashlib.sha256(" ".join(flags).encode())
+    for f in hashed:
+        f = Path(f)
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    out = cache_root() / kind / h.hexdigest()[:16] / f"{kind}.so"
+    if not out.is_file():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        part = out.parent / f".{kind}.{os.getpid()}.so"
+        compile_shared(src_dir, names, part, extra_flags=extra_flags)
+        os.replace(part, out)
+    return out
