@@ -4,7 +4,7 @@ Usage::
 
     python benchmarks/plant_bench.py            # all configurations, two-arm plant
     python benchmarks/plant_bench.py --quick    # fewer repeats
-    EXUDYN_MODULE=fast python benchmarks/plant_bench.py   # Exudyn's fast build (no range checks)
+    EXUDYN_MODULE=standard python benchmarks/plant_bench.py   # Exudyn's range-checked build (the default is fast)
 
 For every solver configuration it reports: microseconds per internal step, per 0.5 ms and per
 1 ms macro step (``plant.step(tau, dt)`` incl. setting the torques), per ``measure()``, the
@@ -24,9 +24,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import exudyn as exu  # noqa: E402
+from plant_exudyn import build_plant  # noqa: E402  (first: it selects Exudyn's build, plant_exudyn/engine.py)
 
-from plant_exudyn import build_plant  # noqa: E402
+import exudyn as exu  # noqa: E402, I001
 
 #: joint PD hold about q0, like the controller's joint stiffness/damping of the paper experiment
 HOLD = (600.0, 20.0)
