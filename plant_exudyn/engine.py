@@ -43,8 +43,8 @@ def load_exudyn() -> ModuleType:
     """Import Exudyn with the module choice of :func:`select_module` and return it.
 
     The note Exudyn prints on stdout when it loads the fast build is swallowed (a co-simulation
-    command's output is its own); notes about a requested but unavailable build still go to
-    stderr through :func:`module_name`'s record.
+    command's output is its own); its note that a requested fast build could not be loaded is
+    passed on to stderr.
     """
     if "exudyn" in sys.modules:
         return sys.modules["exudyn"]

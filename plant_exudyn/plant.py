@@ -661,9 +661,11 @@ class Plant:
     def _disturbance_chunks(dist, t0: float, hs: float, nsub: int) -> list[tuple[float, float, int, np.ndarray]]:
         """Internal steps ``t0 + i hs`` grouped into runs with bitwise the same disturbance wrench.
 
-        One ``SolveSteps`` call per run gives the same states as one call per internal step (the
-        wrench is held over each internal step either way; the plant's dynamics do not read
-        Exudyn's clock): a step profile costs one call per macro step instead of ``nsub``.
+        One ``SolveSteps`` call per run gives the states of one call per internal step to
+        round-off (the wrench is held over each internal step either way and the plant's dynamics
+        do not read Exudyn's clock; measured 1e-12 of the state and less,
+        ``tests/plant_contacts_test.py``): a step profile costs one call per macro step instead of
+        ``nsub``.
         """
         out: list[tuple[float, float, int, np.ndarray]] = []
         key = None
