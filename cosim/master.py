@@ -138,6 +138,18 @@ def _step_message(exc: BaseException) -> str:
     return f"controller FMU doStep failed: {exc}"
 
 
+def _merged_copies(pairs: list[tuple[slice, slice]]) -> list[tuple[slice, slice]]:
+    """``(dst, src)`` slice pairs with the neighbours contiguous in both merged into one pair."""
+    out: list[tuple[slice, slice]] = []
+    for dst, src in pairs:
+        if out and out[-1][0].stop == dst.start and out[-1][1].stop == src.start:
+            d0, s0 = out[-1]
+            out[-1] = (slice(d0.start, dst.stop), slice(s0.start, src.stop))
+        else:
+            out.append((dst, src))
+    return out
+
+
 def _hold_dropout(u: np.ndarray, s_f: slice, last: np.ndarray | None) -> bool:
     """Sensor dropout policy (docs/scenarios.md): put the last valid wrench in place of NaN rows of ``f``.
 
@@ -310,8 +322,9 @@ class CoSimulation:
         tau_applied = np.zeros(robot.nq)
         rec = Recorder(self._channels(dist is not None), n_steps // rec_every + 3)
         ch = rec.channels
-        sl_in = [(ch[c.target].sl, s) for c, s in tb.inputs]
-        sl_out = [(ch[c.source].sl, s) for c, s in tb.outputs]
+        # record plan: runs of channels that sit side by side in both the row and u (y) are one copy
+        sl_in = _merged_copies([(ch[c.target].sl, s) for c, s in tb.inputs])
+        sl_out = _merged_copies([(ch[c.source].sl, s) for c, s in tb.outputs])
         sl_pl = [(ch[n].sl, n) for n in ("object_velocity", "object_omega", "contact_deflection", "contact_velocity")]
         sl_pos, sl_eul = ch["object_position"].sl, ch["object_euler"].sl
         sl_w = ch["object_wrench"].sl if dist is not None else None
@@ -592,7 +605,7 @@ class CoSimulation:
         for dst, name in sl_pl:
             row[dst] = ext[name]
         row[sl_pos] = m["object_position"]
-        row[sl_eul] = euler_xyz(np.asarray(m["object_R"]))
+        euler_xyz(m["object_R"], out=row[sl_eul])
         if sl_w is not None:
             row[sl_w] = w
 

@@ -136,22 +136,29 @@ def rotation_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
     return float(np.arccos(min(1.0, max(-1.0, c))))
 
 
-def euler_xyz(R: np.ndarray) -> np.ndarray:
+def euler_xyz(R: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """xyz Euler angles ``(a, b, c)`` with ``R = Rx(a) @ Ry(b) @ Rz(c)`` (the paper's convention).
 
     Parameters
     ----------
     R : array_like, shape (3, 3)
+    out : numpy.ndarray, shape (3,), optional
+        Written in place and returned (the master's record rows); a new array if omitted.
 
     Returns
     -------
     numpy.ndarray, shape (3,)
         Angles in rad, ``b`` in [-pi/2, pi/2].
     """
-    b = np.arcsin(np.clip(R[0, 2], -1.0, 1.0))
-    a = np.arctan2(-R[1, 2], R[2, 2])
-    c = np.arctan2(-R[0, 1], R[0, 0])
-    return np.array([a, b, c])
+    # scalar math on the five entries it needs: a third of the cost of numpy's scalar ufuncs
+    R = np.asarray(R, dtype=float)
+    r02 = R.item(0, 2)
+    if out is None:
+        out = np.empty(3)
+    out[0] = math.atan2(-R.item(1, 2), R.item(2, 2))
+    out[1] = math.asin(1.0 if r02 > 1.0 else (-1.0 if r02 < -1.0 else r02))
+    out[2] = math.atan2(-R.item(0, 1), R.item(0, 0))
+    return out
 
 
 def euler_xyz_matrix(abc: np.ndarray) -> np.ndarray:

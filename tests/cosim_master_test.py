@@ -198,3 +198,20 @@ def test_plant_options_are_passed_and_checked():
     sc["plant"] = {"q0": 0.05}
     res = run(sc)
     assert res["q"][0, 0] == pytest.approx(0.05)
+
+
+def test_record_plan_merges_only_neighbouring_copies():
+    """Channel copies side by side in both the row and the source vector become one slice copy."""
+    from cosim.master import _merged_copies
+
+    pairs = [(slice(1, 15), slice(0, 14)), (slice(15, 29), slice(14, 28)), (slice(29, 31), slice(40, 42)),
+             (slice(31, 32), slice(42, 43)), (slice(40, 43), slice(43, 46))]
+    merged = _merged_copies(pairs)
+    assert merged == [(slice(1, 29), slice(0, 28)), (slice(29, 32), slice(40, 43)), (slice(40, 43), slice(43, 46))]
+    src = np.arange(50.0)
+    a, b = np.zeros(45), np.zeros(45)
+    for d, s_ in pairs:
+        a[d] = src[s_]
+    for d, s_ in merged:
+        b[d] = src[s_]
+    assert np.array_equal(a, b)

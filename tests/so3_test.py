@@ -81,6 +81,22 @@ def test_euler_xyz_matches_scipy_intrinsic_xyz():
         np.testing.assert_allclose(so3.euler_xyz(R), abc, atol=1e-12)
 
 
+def test_euler_xyz_writes_into_out_and_clamps_like_numpy():
+    """``out`` is filled and returned; an entry R[0, 2] rounded past +-1 is clamped (numpy's
+    arcsin(clip) of before), NaN propagates."""
+    R = Rotation.from_euler("XYZ", [0.3, -0.4, 1.1]).as_matrix()
+    out = np.full(5, 7.0)
+    got = so3.euler_xyz(R, out=out[1:4])
+    assert np.shares_memory(got, out) and out[0] == 7.0 and out[4] == 7.0
+    np.testing.assert_array_equal(out[1:4], so3.euler_xyz(R))
+    for r02 in (1.0 + 1e-15, -1.0 - 1e-15):
+        S = np.eye(3)[[2, 1, 0]] * np.array([1.0, 1.0, -1.0])[:, None]
+        S[0, 2] = r02
+        b = so3.euler_xyz(S)[1]
+        assert b == np.arcsin(np.clip(r02, -1.0, 1.0))
+    assert np.all(np.isnan(so3.euler_xyz(np.full((3, 3), np.nan))))
+
+
 def test_rotation_angle_matches_scipy():
     Ra, Rb = Rotation.random(2, random_state=5)
     got = so3.rotation_angle(Ra.as_matrix(), Rb.as_matrix())
