@@ -308,7 +308,7 @@ class CoSimulation:
             dist = SignalProfile("object_wrench", DISTURBANCE_SIGNALS["object_wrench"], sc.disturbances["object_wrench"])
 
         # the plant evaluates the disturbance at its own internal steps (exact profile times)
-        plant = self._build_plant(None if dist is None else (lambda tt: dist.evaluate(tt).copy()))
+        plant = self._build_plant(None if dist is None else dist.sampler())
         if sc.faults and not isinstance(plant, FaultPlant):
             raise ScenarioError(f"{sc.source}: [[faults]] need a plant that injects them (FaultPlant), "
                                 f"{type(plant).__name__} does not")

@@ -25,7 +25,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-__all__ = ["Profile", "KINDS", "parse_profile", "SignalProfile"]
+__all__ = ["Profile", "KINDS", "parse_profile", "SignalProfile", "SignalSampler"]
 
 #: Required and optional keys of each profile kind (besides ``kind``, ``index``, ``unit``).
 KINDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
@@ -64,6 +64,22 @@ class Profile:
         b = base[self.index]
         mask = np.isnan(self.spec)
         self.rows = np.where(mask, np.broadcast_to(b, self.spec.shape), self.spec)
+
+    def hold_until(self, t: float) -> float:
+        """End of the interval ``[t, end)`` over which :meth:`evaluate_into` writes bitwise the same values.
+
+        ``t`` itself when the profile changes right after ``t`` (inside a ramp or a table
+        segment), ``inf`` once it holds for good.  Conservative: a segment with equal end values
+        is not looked into.
+        """
+        if self.step_at is not None:
+            return self.step_at if t < self.step_at else math.inf
+        ts = self.times
+        if t >= ts[-1]:
+            return math.inf
+        if t < ts[0]:
+            return float(ts[0])
+        return t
 
     def evaluate_into(self, t: float, out: np.ndarray) -> None:
         """Write the profile's value at time ``t`` into ``out[index]``."""
@@ -199,9 +215,48 @@ class SignalProfile:
         """True when the signal never changes (lets the master skip re-evaluation)."""
         return all(p.kind == "constant" for p in self.profiles)
 
+    def hold_until(self, t: float) -> float:
+        """End of the interval ``[t, end)`` over which :meth:`evaluate` gives bitwise the same value.
+
+        The earliest :meth:`Profile.hold_until` of the profiles (``inf`` without any); the plant
+        uses it to evaluate a disturbance once per run of internal steps
+        (:data:`plant_exudyn.disturbance.HeldDisturbance`).
+        """
+        end = math.inf
+        for p in self.profiles:
+            e = p.hold_until(t)
+            if e < end:
+                end = e
+        return end
+
     def evaluate(self, t: float) -> np.ndarray:
         """Value at ``t`` (the internal buffer ``self.value``, overwritten on each call)."""
         self.value[:] = self.base
         for p in self.profiles:
             p.evaluate_into(t, self.value)
         return self.value
+
+    def sampler(self) -> "SignalSampler":
+        """This signal as a function of time returning copies, with :meth:`hold_until` (the plant's disturbance)."""
+        return SignalSampler(self)
+
+
+class SignalSampler:
+    """``t -> copy of signal.evaluate(t)``, with the signal's ``hold_until``.
+
+    It is a :class:`plant_exudyn.disturbance.HeldDisturbance`: the plant evaluates it once per run
+    of internal steps over which it holds.
+    """
+
+    __slots__ = ("signal",)
+
+    def __init__(self, signal: SignalProfile) -> None:
+        self.signal = signal
+
+    def __call__(self, t: float) -> np.ndarray:
+        """A copy of the signal's value at ``t``."""
+        return self.signal.evaluate(t).copy()
+
+    def hold_until(self, t: float) -> float:
+        """See :meth:`SignalProfile.hold_until`."""
+        return self.signal.hold_until(t)

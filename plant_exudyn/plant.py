@@ -299,7 +299,7 @@ class Plant:
         self._it, self._sd = solver.it, mbs.systemData  # hoisted: pybind property reads cost per access
         try:
             ok = solver.InitializeSolver(mbs, s)
-            self._h_set = None
+            self._h_set = self._exu_time = None
         except Exception as exc:  # noqa: BLE001 - Exudyn raises various types
             raise PlantError(0.0, f"solver initialization failed: {exc}") from exc
         if not ok:
@@ -338,7 +338,10 @@ class Plant:
         # per tree: (object, view of the held torque self._tau); self._tau is only ever written in place
         self._tau_views = [(kt, self._tau[a:b]) for kt, (a, b) in zip(self._kts, self._tree_ranges)]
         self._h_set = None  # internal step size last set on the solver (None: set it at the next step)
+        self._exu_time = None  # the solver's currentTime when known (the last endTime of a successful SolveSteps)
+        self._dt_split = (None, None, 0, 0.0)  # (dt, step_size, nsub, hs) of the last step
         self._w_set = None  # bytes of the disturbance wrench last set on the loads (None: set at the next step)
+        self._held = None  # (disturbance, t_from, t_until, wrench) of the last held evaluation (_held_chunks)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
@@ -567,11 +570,14 @@ class Plant:
         if not math.isfinite(tau.dot(tau)) and not np.all(np.isfinite(tau)):
             raise ValueError(f"tau: joint torques must be finite, got NaN/inf at index {np.flatnonzero(~np.isfinite(tau)).tolist()}")
         dt = float(dt)
-        if not (dt > 0.0 and math.isfinite(dt)):
-            raise ValueError(f"dt: need a positive finite step, got {dt!r}")
         h = self.options.step_size
-        nsub = max(1, int(math.ceil(dt / h - 1e-9)))
-        hs = dt / nsub
+        split = self._dt_split
+        if dt != split[0] or h != split[1]:  # the split of the last dt is reused (a NaN never matches)
+            if not (dt > 0.0 and math.isfinite(dt)):
+                raise ValueError(f"dt: need a positive finite step, got {dt!r}")
+            nsub = max(1, int(math.ceil(dt / h - 1e-9)))
+            split = self._dt_split = (dt, h, nsub, dt / nsub)
+        nsub, hs = split[2], split[3]
         mbs = self._mbs
         t0 = self._t
         self._n_steps += 1
@@ -588,6 +594,8 @@ class Plant:
         if breaks or dist is not None:
             if breaks:
                 chunks = [(t0 + i * hs, hs, 1, None) for i in range(nsub)]
+            elif self._solve_held(dist, t0, hs, nsub):
+                chunks = ()
             else:
                 chunks = self._disturbance_chunks(dist, t0, hs, nsub)
             for (ts, span, ns, w) in chunks:
@@ -641,9 +649,15 @@ class Plant:
     def _solve(self, ts: float, span: float, ns: int) -> None:
         """``ns`` internal steps of ``span / ns`` from ``ts`` in one ``SolveSteps`` call."""
         it, solver = self._it, self._solver
-        # it.startTime is not set: SolveSteps does not read it (bitwise the same results without)
-        it.currentTime = ts
-        it.endTime = ts + span
+        # it.startTime is not set: SolveSteps does not read it (bitwise the same results without).
+        # A successful SolveSteps leaves currentTime at the endTime it was given (bitwise,
+        # tests/plant_test.py): when this step starts there, the attribute set (about 7000
+        # instructions through pybind11) is skipped
+        if ts != self._exu_time:
+            it.currentTime = ts
+        te = ts + span
+        it.endTime = te
+        self._exu_time = None  # unknown until the call succeeds
         hi = span / ns
         if hi != self._h_set:  # SolveSteps keeps them (3 attribute sets fewer per macro step)
             it.currentStepSize = hi
@@ -656,6 +670,38 @@ class Plant:
             raise PlantError(ts, f"Exudyn solver raised: {exc}") from exc
         if not ok:
             raise PlantError(ts, f"Exudyn solver step failed: {solver.GetErrorString() or 'no convergence'}")
+        self._exu_time = te
+
+    def _solve_held(self, dist, t0: float, hs: float, nsub: int) -> bool:
+        """Solve the step as the single run of :meth:`_disturbance_chunks` if the disturbance holds over it.
+
+        A disturbance with ``hold_until`` (:class:`~plant_exudyn.disturbance.HeldDisturbance`)
+        is evaluated once per interval over which it holds, not once per macro step or internal
+        step: the wrench of the last evaluation at ``t_from`` is kept with the end of its
+        interval, and reused while every internal step ``t0 + i hs`` lies in ``[t_from, end)``.
+        Bitwise the single run :meth:`_disturbance_chunks` returns then (the span summed the same
+        way).  Returns False, having done nothing, when the disturbance has no ``hold_until`` or
+        changes inside the step.
+        """
+        last = t0 + (nsub - 1) * hs
+        held = self._held
+        if held is not None and held[0] is dist and held[1] <= t0 and last < held[2]:
+            w = held[3]
+        else:
+            hold = getattr(dist, "hold_until", None)
+            if hold is None:
+                return False
+            end = hold(t0)
+            if not last < end:
+                return False
+            w = dist(t0)
+            self._held = (dist, t0, end, w)
+        span = hs
+        for _ in range(nsub - 1):
+            span += hs
+        self._apply_disturbance(w)
+        self._solve(t0, span, nsub)
+        return True
 
     @staticmethod
     def _disturbance_chunks(dist, t0: float, hs: float, nsub: int) -> list[tuple[float, float, int, np.ndarray]]:
@@ -891,7 +937,7 @@ class Plant:
         self._sims.timeIntegration.startTime = self._t
         try:
             ok = self._solver.InitializeSolver(mbs, self._sims)
-            self._h_set = None
+            self._h_set = self._exu_time = None
         except Exception as exc:  # noqa: BLE001
             raise PlantError(self._t, f"solver restart failed: {exc}") from exc
         if not ok:
@@ -937,7 +983,7 @@ class Plant:
             raise ValueError("state: sizes do not match this plant (was it saved from a different plant?)")
         self._mbs.systemData.SetSystemState([np.array(a, dtype=float) for a in sysst])
         self._version += 1
-        self._h_set = None
+        self._h_set = self._exu_time = None
         self._t = t
         clock = state.get("clock")
         self._clock = list(clock) if clock is not None and len(clock) == 3 else [t, None, 0]
@@ -962,8 +1008,9 @@ class Plant:
 
         Read access for analysis tools such as ``cosim.linearize`` (mass matrix and ODE2
         right-hand side at a state set with :meth:`set_state`); stepping it directly bypasses
-        the plant's time keeping and checks.
+        the plant's time keeping and checks (the next :meth:`step` sets the solver's time again).
         """
+        self._exu_time = None  # the caller may move the solver's clock
         return self._solver
 
     # ------------------------------------------------------------------ state vector and rate (linear analysis)
@@ -1019,6 +1066,7 @@ class Plant:
         finally:
             sd.SetSystemState(saved)
             self._set_tree_torques(self._tau)
+            self._exu_time = None
             if self.options.solver == "generalized_alpha":
                 self._restart()
         c, v = x[:n], x[n:]

@@ -263,3 +263,86 @@ def test_deflection_check_still_fires():
     p.set_state({**st, "system": sysst})
     with pytest.raises(PlantError, match="contact deflection"):
         p.step(np.zeros(p.nq), 1e-4)
+
+
+class _Held:
+    """A push with ``hold_until`` that counts its evaluations (a HeldDisturbance)."""
+
+    def __init__(self, t_push, F):
+        self.t_push, self.F, self.calls = t_push, np.asarray(F, dtype=float), 0
+
+    def __call__(self, t):
+        self.calls += 1
+        return self.F.copy() if t >= self.t_push else np.zeros(6)
+
+    def hold_until(self, t):
+        return self.t_push if t < self.t_push else float("inf")
+
+
+@pytest.mark.parametrize("t_push", [0.01025, 0.0105])  # inside a macro step / on its boundary
+def test_held_disturbance_is_evaluated_once_per_hold_and_gives_bitwise_the_same_states(t_push):
+    """A disturbance that says how long it holds is evaluated once per hold interval (and at the
+    macro step where it changes), and the plant's states are bitwise those of the same
+    disturbance without ``hold_until`` (evaluated at every internal step)."""
+    F = [0.0, 10.0, 0.0, 0.0, 0.5, 0.0]
+    held = _Held(t_push, F)
+    plain_calls = []
+
+    def plain(t):
+        plain_calls.append(t)
+        return np.asarray(F, dtype=float) if t >= t_push else np.zeros(6)
+
+    a = build_plant("two_arm_humanoid", "two_hand", disturbance=held)
+    b = build_plant("two_arm_humanoid", "two_hand", disturbance=plain)
+    a._solver = _CountingSolver(a._solver)
+    b._solver = _CountingSolver(b._solver)
+    h = a.step_size
+    tau = 0.3 * np.sin(np.arange(a.nq))
+    for k in range(60):  # 30 ms, two internal steps per macro step
+        a.step(tau, 2 * h)
+        b.step(tau, 2 * h)
+        assert np.array_equal(a.state_vector(), b.state_vector()), f"macro step {k}"
+    assert len(plain_calls) == 1 + 120  # the validation call of make_disturbance, then every internal step
+    # held: the validation call, once before the push; at a push inside a macro step that
+    # step's two internal steps (the chunked path), then once for good
+    assert held.calls == 1 + (1 + 2 + 1 if t_push == 0.01025 else 1 + 1)
+    assert a._solver.calls == b._solver.calls
+    assert abs(a.measure()["object_velocity"][1]) > 1e-3
+
+
+def test_schedule_disturbance_holds_until_the_next_entry():
+    """``make_disturbance`` of a schedule says where each entry ends; a callable's hold passes through."""
+    from plant_exudyn.disturbance import HeldDisturbance, make_disturbance
+
+    d = make_disturbance([(0.1, [1.0] * 6), (0.3, [2.0] * 6)])
+    assert isinstance(d, HeldDisturbance)
+    assert [d.hold_until(t) for t in (0.0, 0.1, 0.2, 0.3, 5.0)] == [0.1, 0.3, 0.3, float("inf"), float("inf")]
+    for t, end in ((0.0, 0.1), (0.1, 0.3), (0.3, 1.0)):
+        ts = np.linspace(t, end, 7, endpoint=False)
+        assert all(np.array_equal(d(s), d(t)) for s in ts)
+    assert not np.array_equal(d(0.3), d(0.2999999))
+    held = _Held(0.5, [1.0] * 6)
+    wrapped = make_disturbance(held)
+    assert wrapped.hold_until(0.2) == 0.5 and wrapped.hold_until(0.6) == float("inf")
+    assert not isinstance(make_disturbance(lambda t: np.zeros(6)), HeldDisturbance)
+
+
+def test_solver_time_is_left_at_the_end_time_and_skipping_its_set_changes_nothing():
+    """A successful SolveSteps leaves the solver's currentTime bitwise at the endTime it was given
+    (the plant then skips setting it); a plant whose solver time is set before every step (the
+    ``solver`` property forgets the known time) gives bitwise the same states."""
+    a = build_plant("two_arm_humanoid", "two_hand")
+    b = build_plant("two_arm_humanoid", "two_hand")
+    tau = 0.2 * np.cos(np.arange(a.nq))
+    it = a._it
+    skipped = 0
+    for k in range(400):
+        H = 1.25e-4 if k < 200 else 5e-4  # both splits: one internal step, two
+        skipped += a.time == a._exu_time
+        a.step(tau, H)
+        assert it.currentTime == it.endTime == a._exu_time
+        b.solver  # noqa: B018 - the property read makes the next step set the time
+        b.step(tau, H)
+        assert np.array_equal(a.state_vector(), b.state_vector()), f"step {k}"
+    assert a.time == b.time
+    assert skipped > 100  # the skip is taken (the clock's t_k = k H often equals t_(k-1) + H bitwise)
