@@ -31,7 +31,7 @@ import zipfile
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from robot_model.cbuild import CACHE_ENV, cache_root
+from robot_model.cbuild import CACHE_ENV, CFLAGS, cache_root
 from robot_model.urdf import SHIPPED_ROBOTS, RobotModel, load_robot, robot_urdf_path
 
 from .build import (PLATFORMS, BuildError, compile_sources, cross_compile, generate_sources, native_platform,
@@ -162,6 +162,7 @@ def _stage(model: RobotModel, fmi_version: int, src: Path, c_dir: Path | None = 
 
 def _build_hash(xml: str, src: Path, names: Sequence[str], docs: dict[str, bytes]) -> str:
     h = hashlib.sha256(xml.encode())
+    h.update(" ".join(CFLAGS).encode() + b"\0")  # a change of the compiler flags alone rebuilds too
     for n in sorted(names):
         h.update(n.encode() + b"\0" + (src / n).read_bytes() + b"\0")
     for n in sorted(docs):

@@ -26,8 +26,11 @@ __all__ = ["C_DIR", "CFLAGS", "CACHE_ENV", "cache_root", "SANITIZE_ENV", "SANITI
 #: The robot's hand-written C sources (``mat3.[ch]``, ``rbd.[ch]``).
 C_DIR = Path(__file__).resolve().parent / "c"
 #: ``-ffp-contract=off``: no fused multiply-add contraction (GCC's default in ISO C mode, not
-#: clang's), so that the aarch64 binary gives the x86_64 one's results bit for bit.
-CFLAGS: tuple[str, ...] = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
+#: clang's), so that the aarch64 binary gives the x86_64 one's results bit for bit.  ``-O3``:
+#: the controller's doStep takes 7 % fewer instructions than at ``-O2`` (callgrind of
+#: ``benchmarks/bench_dostep.c``: 72.7 k against 78.3 k per set + doStep + get), with the same
+#: results (no reassociation without ``-ffast-math``; tests/golden_dostep_test.py).
+CFLAGS: tuple[str, ...] = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
                            "-Werror", "-fvisibility=hidden")
 #: Environment variable: ``1`` builds with :data:`SANITIZE_FLAGS`.
 SANITIZE_ENV = "FMU_CONTROLLER_SANITIZE"

@@ -167,6 +167,17 @@ def test_documentation_is_part_of_the_build_hash(tmp_path):
     assert h1 != h2
 
 
+def test_compiler_flags_are_part_of_the_build_hash(tmp_path, monkeypatch):
+    """A change of robot_model.cbuild.CFLAGS alone makes fmu_path rebuild (the hash covers them)."""
+    import fmu_controller.package as package
+
+    (tmp_path / "a.c").write_text("int x;\n")
+    h1 = package._build_hash("<xml/>", tmp_path, ["a.c"], {})
+    assert "-O3" in package.CFLAGS
+    monkeypatch.setattr(package, "CFLAGS", tuple("-O2" if f == "-O3" else f for f in package.CFLAGS))
+    assert package._build_hash("<xml/>", tmp_path, ["a.c"], {}) != h1
+
+
 def test_libcosim_hides_enumeration_variables_so_they_stay_integer(tmp_path):
     """The decision to keep task / Mj_mode / E_method FMI Integer: the FMI 2 FMU rewritten with
     ``task`` as an Enumeration (declared type with the TASKS items) is valid for fmpy, but

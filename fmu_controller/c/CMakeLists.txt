@@ -1,7 +1,7 @@
 # CMake build of the controller's C core and its FMI 2 / FMI 3 shared libraries, without
 # Python (docs/architecture.md "Building the C code without Python").
 #
-# The same flags as fmu_controller/build.py (CFLAGS): -std=c99 -O2 -fPIC -ffp-contract=off
+# The same flags as fmu_controller/build.py (CFLAGS): -std=c99 -O3 -fPIC -ffp-contract=off
 # -Wall -Wextra -Wpedantic -Werror -fvisibility=hidden (only the FMI functions are exported;
 # no FMA contraction, so that every platform gives the same bits).
 #
@@ -63,8 +63,8 @@ set(CMAKE_C_VISIBILITY_PRESET hidden)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 function(controller_flags target)
-  # -O2 last, so that it wins over a build type's optimisation flags
-  target_compile_options(${target} PRIVATE -ffp-contract=off -Wall -Wextra -Wpedantic -Werror -O2)
+  # -O3 last, so that it wins over a build type's optimisation flags (robot_model/cbuild.py's CFLAGS)
+  target_compile_options(${target} PRIVATE -ffp-contract=off -Wall -Wextra -Wpedantic -Werror -O3)
   if(WIN32)
     # PE has no ELF visibility: fmu_common.h's __attribute__((visibility("hidden"))) is
     # ignored with a warning there (exports are the FMI headers' dllexport); keep it a warning
