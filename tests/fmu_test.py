@@ -279,3 +279,28 @@ def test_fmpy_builds_fmi3_binary_from_build_description(tmp_path):
     drv.step(0.0005)
     assert np.all(np.isfinite(drv.get("tau"))) and np.any(drv.get("tau") != 0)
     drv.free()
+
+
+@pytest.mark.parametrize("robot", ["two_arm_humanoid", "three_finger_hand"])
+def test_value_reference_table_inverts_the_declared_value_references(robot, tmp_path):
+    """The generated direct table of model_var_lookup maps every element's value reference to its
+    variable, and nothing else (value reference 0, the FMI 3 time, is no variable)."""
+    import re
+
+    from fmu_controller.codegen import value_references, write_model_vars
+    from fmu_controller.variables import VARIABLES, resolve_shape
+    from robot_model.urdf import load_robot
+
+    model = load_robot(robot)
+    write_model_vars(model, tmp_path)
+    c = (tmp_path / "model_vars.c").read_text()
+    body = re.search(r"entry_of_vr\[VR_COUNT\] = \{([^}]*)\}", c).group(1)
+    table = [int(x) for x in body.replace("\n", " ").split(",")]
+    vrs = value_references(model)
+    expected = {0: 0}
+    for j, var in enumerate(VARIABLES):
+        size = int(np.prod(resolve_shape(var, model))) if var.shape else 1
+        expected.update({vrs[var.name] + k: j + 1 for k in range(size)})
+    assert table == [expected[vr] for vr in range(len(expected))]
+    count = int(re.search(r"VR_COUNT = (\d+)", (tmp_path / "model_vars.h").read_text()).group(1))
+    assert count == len(table)
