@@ -341,7 +341,7 @@ class Plant:
         self._exu_time = None  # the solver's currentTime when known (the last endTime of a successful SolveSteps)
         self._dt_split = (None, None, 0, 0.0)  # (dt, step_size, nsub, hs) of the last step
         self._w_set = None  # bytes of the disturbance wrench last set on the loads (None: set at the next step)
-        self._held = None  # (disturbance, t_from, t_until, wrench) of the last held evaluation (_held_chunks)
+        self._held = None  # (disturbance, t_from, t_until, wrench) of the last held evaluation (_solve_held)
         # per contact: (connector, marker 0, linear view, angular view or None) into self._f
         self._f_views = [(cs, m0, self._f[i * r:i * r + 3], self._f[i * r + 3:i * r + 6] if r == 6 else None)
                          for i, (cs, m0, _) in enumerate(self._contacts)]
@@ -651,7 +651,7 @@ class Plant:
         it, solver = self._it, self._solver
         # it.startTime is not set: SolveSteps does not read it (bitwise the same results without).
         # A successful SolveSteps leaves currentTime at the endTime it was given (bitwise,
-        # tests/plant_test.py): when this step starts there, the attribute set (about 7000
+        # tests/plant_contacts_test.py): when this step starts there, the attribute set (about 7000
         # instructions through pybind11) is skipped
         if ts != self._exu_time:
             it.currentTime = ts

@@ -327,17 +327,21 @@ def test_schedule_disturbance_holds_until_the_next_entry():
     assert not isinstance(make_disturbance(lambda t: np.zeros(6)), HeldDisturbance)
 
 
-def test_solver_time_is_left_at_the_end_time_and_skipping_its_set_changes_nothing():
+@pytest.mark.parametrize("robot, opts", [("two_arm_humanoid", {}), ("two_arm_humanoid", {"solver": "generalized_alpha"}),
+                                         ("two_arm_humanoid", {"object": "flexible"}), ("three_finger_hand", {})],
+                         ids=["arms-rk4", "arms-galpha", "arms-flexible", "hand-rk4"])
+def test_solver_time_is_left_at_the_end_time_and_skipping_its_set_changes_nothing(robot, opts):
     """A successful SolveSteps leaves the solver's currentTime bitwise at the endTime it was given
     (the plant then skips setting it); a plant whose solver time is set before every step (the
     ``solver`` property forgets the known time) gives bitwise the same states."""
-    a = build_plant("two_arm_humanoid", "two_hand")
-    b = build_plant("two_arm_humanoid", "two_hand")
+    a = build_plant(robot, None, **opts)
+    b = build_plant(robot, None, **opts)
     tau = 0.2 * np.cos(np.arange(a.nq))
     it = a._it
     skipped = 0
-    for k in range(400):
-        H = 1.25e-4 if k < 200 else 5e-4  # both splits: one internal step, two
+    n = 400 if not opts else 120
+    for k in range(n):
+        H = 1.25e-4 if k < n // 2 else 5e-4  # both splits: one internal step, two (RK4)
         skipped += a.time == a._exu_time
         a.step(tau, H)
         assert it.currentTime == it.endTime == a._exu_time
@@ -345,4 +349,4 @@ def test_solver_time_is_left_at_the_end_time_and_skipping_its_set_changes_nothin
         b.step(tau, H)
         assert np.array_equal(a.state_vector(), b.state_vector()), f"step {k}"
     assert a.time == b.time
-    assert skipped > 100  # the skip is taken (the clock's t_k = k H often equals t_(k-1) + H bitwise)
+    assert skipped > n // 4  # the skip is taken (the clock's t_k = k H often equals t_(k-1) + H bitwise)
