@@ -220,7 +220,7 @@ class SignalProfile:
 
         The earliest :meth:`Profile.hold_until` of the profiles (``inf`` without any); the plant
         uses it to evaluate a disturbance once per run of internal steps
-        (:data:`plant_exudyn.disturbance.HeldDisturbance`).
+        (:class:`plant_exudyn.disturbance.HeldDisturbance`).
         """
         end = math.inf
         for p in self.profiles:
