@@ -31,6 +31,7 @@ then rotates about (or slides along) ``axis`` expressed in its own frame.  Body 
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 import xml.etree.ElementTree as ET
@@ -306,6 +307,12 @@ def load_robot(robot: str | Path, contact_frames: Sequence[str] | None = None,
     contact_kind
         ``rigid`` (default) or ``point``, for the names without ``:KIND``.
 
+    Returns
+    -------
+    RobotModel
+        Shared by every call with the same path, file content and contact frames (the file is
+        read, and parsed again only if its content changed); its arrays are read-only.
+
     Raises
     ------
     ValueError
@@ -320,18 +327,46 @@ def load_robot(robot: str | Path, contact_frames: Sequence[str] | None = None,
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
     try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise ValueError(f"{path}: not valid XML: {exc}") from exc
+        data = path.read_bytes()
     except OSError as exc:
         raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    # the same file content, path and frames give the same (immutable) model: a study loads its
+    # scenario, and with it the URDF, once per point (half of a scenario load was the URDF parse)
+    key = (str(path), str(path.absolute()), hashlib.sha1(data).hexdigest(), frames)
+    model = _MODELS.get(key)
+    if model is not None:
+        return model
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError as exc:
+        raise ValueError(f"{path}: not valid XML: {exc}") from exc
     if root.tag != "robot":
         raise ValueError(f"{path}: not a URDF (root element <{root.tag}>, expected <robot>)")
     try:
-        return _load(path, root, frames)
+        model = _load(path, root, frames)
     except ValueError as exc:
         msg = str(exc)
         raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from exc
+    _freeze(model)
+    if len(_MODELS) >= _MODELS_MAX:
+        _MODELS.pop(next(iter(_MODELS)))
+    _MODELS[key] = model
+    return model
+
+
+#: Models loaded by :func:`load_robot`: (path as given, absolute path, SHA-1 of the file, contact
+#: frames) -> model; at most :data:`_MODELS_MAX`, the oldest dropped first.
+_MODELS: dict[tuple, RobotModel] = {}
+_MODELS_MAX = 32
+
+
+def _freeze(model: RobotModel) -> None:
+    """Make the arrays of a model read-only: a model is shared by every caller that loads its file."""
+    model.gravity.setflags(write=False)
+    for part in (*model.joints, *model.contacts):
+        for v in vars(part).values():
+            if isinstance(v, np.ndarray):
+                v.setflags(write=False)
 
 
 def _link_of(j: ET.Element, tag: str, links: dict) -> str:

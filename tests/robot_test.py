@@ -173,6 +173,26 @@ def test_fixed_link_merging_vs_pinocchio(tmp_path):
     np.testing.assert_allclose(c.R, F.rotation, atol=1e-14)
 
 
+def test_a_model_is_shared_until_its_file_changes(tmp_path, monkeypatch):
+    """One parse per file content: the same path and content give the same model, a rewrite
+    (even of the same size, within one tick of the file clock) a new one; arrays are read-only."""
+    p = tmp_path / "merge.urdf"
+    p.write_text(MERGE_URDF)
+    r = load_robot(p)
+    assert load_robot(p) is r and load_robot(str(p)) is r
+    assert load_robot(p, ["point_contact_a"], "rigid") is not r  # other contact frames: another model
+    for a in (r.gravity, r.joints[0].origin_R, r.joints[1].axis, r.joints[0].inertia, r.contacts[0].p):
+        with pytest.raises(ValueError, match="read-only"):
+            a[0] = 1.0
+    heavier = MERGE_URDF.replace('mass value="0.8"', 'mass value="1.8"')
+    assert heavier != MERGE_URDF and len(heavier) == len(MERGE_URDF)
+    p.write_text(heavier)
+    r2 = load_robot(p)
+    assert r2 is not r and r2.joints[1].mass == pytest.approx(r.joints[1].mass + 1.0)
+    monkeypatch.chdir(tmp_path)  # the same file by a relative path: its own model, with its own urdf_path
+    assert load_robot("merge.urdf").urdf_path == Path("merge.urdf")
+
+
 def test_rpy_to_matrix_vs_pinocchio():
     rpy = np.array([0.3, -0.7, 1.9])
     np.testing.assert_allclose(rpy_to_matrix(rpy), pin.rpy.rpyToMatrix(rpy), atol=1e-15)
