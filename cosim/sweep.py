@@ -248,9 +248,29 @@ def _iter_serial(tasks: list[dict], files: dict) -> Iterator[tuple[dict, dict]]:
         yield t, run_point(t, files)
 
 
+def _import_point_modules() -> None:
+    """Import the modules a point's run needs (the master, fmpy, Exudyn).
+
+    A pool that forks its workers calls this first, so that the workers start with them: each
+    worker would otherwise import them in its first point (about 0.2 s on the 2-core machine of
+    ``docs/cosim.md``, most of the start-up of a point).
+    """
+    import fmpy.fmi2  # noqa: F401
+    import fmpy.fmi3  # noqa: F401
+
+    from plant_exudyn.engine import load_exudyn
+
+    from . import master  # noqa: F401
+
+    load_exudyn()
+
+
 def _iter_pool(tasks: list[dict], files: dict, workers: int, kind: str) -> Iterator[tuple[dict, dict]]:
     import concurrent.futures as cf
+    import multiprocessing as mp
 
+    if kind == "processes" and mp.get_start_method() == "fork":
+        _import_point_modules()
     pool = (cf.ProcessPoolExecutor if kind == "processes" else cf.ThreadPoolExecutor)(max_workers=max(1, workers))
     with pool:
         futs = {pool.submit(run_point, t, files): t for t in tasks}

@@ -151,6 +151,18 @@ def test_streamed_table_failures_are_rows_and_serial_equals_two_processes(tmp_pa
     assert comparable(rows3) == comparable(rows)
 
 
+def test_a_forking_pool_starts_its_workers_with_the_point_modules():
+    """The parent imports the master, fmpy and Exudyn before a process pool forks: each worker
+    would otherwise import them in its first point (docs/cosim.md)."""
+    code = ("import sys, cosim.sweep as S\n"
+            "mods = ('exudyn', 'fmpy.fmi2', 'fmpy.fmi3', 'cosim.master')\n"
+            "print(*(m in sys.modules for m in mods))\n"
+            "list(S._iter_pool([], {}, 2, 'processes'))\n"
+            "print(*(m in sys.modules for m in mods))\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    assert out.splitlines() == ["False False False False", "True True True True"]
+
+
 def test_resume_after_a_killed_study(tmp_path):
     st = small_study(tmp_path)
     out = tmp_path / "o"
