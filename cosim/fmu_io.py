@@ -9,8 +9,12 @@ macro step.  FMI error statuses raise :class:`FMUError`.
 from __future__ import annotations
 
 import ctypes
+import hashlib
+import os
 import re
 import shutil
+import tempfile
+import threading
 from pathlib import Path
 from typing import Any, NamedTuple, Sequence
 
@@ -64,6 +68,88 @@ class RawExchange(NamedTuple):
 _ELEM = re.compile(r"^(?P<base>[A-Za-z_][A-Za-z_0-9]*)(\[(?P<idx>[0-9, ]+)\])?$")
 
 
+class _Unpacked:
+    """One FMU file's model description and extracted directory, shared by this process's instances.
+
+    Reading the model description and extracting the archive were 17-20 ms of the 30 ms that an
+    instance took from construction to :meth:`ControllerFMU.close` (a study runs one per
+    point). The FMU declares ``canBeInstantiatedOnlyOncePerProcess="false"`` and keeps no state
+    outside its instances, so its instances may share one loaded library.
+    """
+
+    def __init__(self, md: Any, unzip: str) -> None:
+        self.md, self.unzip, self.users, self.pid = md, unzip, 0, os.getpid()
+
+    def remove(self) -> None:
+        if os.getpid() == self.pid:  # never a forked child's inherited copy
+            shutil.rmtree(self.unzip, ignore_errors=True)
+
+
+#: (absolute path, SHA-1 of the file) -> its :class:`_Unpacked`, the most recently released last;
+#: beyond :data:`_UNPACKED_KEEP` entries nobody uses, the least recently used are removed, and
+#: all at the process's exit.
+_UNPACKED: dict[tuple[str, str], _Unpacked] = {}
+_UNPACKED_KEEP = 4
+_UNPACKED_LOCK = threading.Lock()
+
+
+def _after_fork_in_child() -> None:
+    global _UNPACKED_LOCK
+    _UNPACKED_LOCK = threading.Lock()  # a fork while another thread held it must not deadlock the child
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def _acquire_unpacked(path: Path) -> tuple[tuple[str, str], _Unpacked]:
+    from fmpy import extract, read_model_description
+
+    global _cleanup_pid
+    key = (str(path.absolute()), hashlib.sha1(path.read_bytes()).hexdigest())
+    with _UNPACKED_LOCK:  # a thread pool's points share this process's table
+        entry = _UNPACKED.get(key)
+        if entry is None:
+            if _cleanup_pid != os.getpid():
+                # at this process's exit: a pool's worker process too, which skips atexit; a
+                # forked child starts with an empty finalizer registry, so each registers its own
+                from multiprocessing.util import Finalize
+
+                Finalize(None, _remove_unpacked, exitpriority=10)
+                _cleanup_pid = os.getpid()
+            md = read_model_description(str(path))
+            unzip = tempfile.mkdtemp(prefix="cosim-fmu-")
+            try:
+                extract(str(path), unzipdir=unzip)
+            except BaseException:
+                shutil.rmtree(unzip, ignore_errors=True)
+                raise
+            entry = _UNPACKED[key] = _Unpacked(md, unzip)
+        entry.users += 1
+    return key, entry
+
+
+def _release_unpacked(key: tuple[str, str]) -> None:
+    with _UNPACKED_LOCK:
+        entry = _UNPACKED.get(key)
+        if entry is None:
+            return
+        entry.users -= 1
+        _UNPACKED[key] = _UNPACKED.pop(key)  # the most recently used last
+        idle = [k for k, e in _UNPACKED.items() if e.users <= 0]
+        for k in idle[: max(0, len(idle) - _UNPACKED_KEEP)]:  # the least recently used idle ones
+            _UNPACKED.pop(k).remove()
+
+
+def _remove_unpacked() -> None:
+    with _UNPACKED_LOCK:
+        for e in _UNPACKED.values():
+            e.remove()
+        _UNPACKED.clear()
+
+
+_cleanup_pid: int | None = None  # the process that registered _remove_unpacked
+
+
 class ControllerFMU:
     """One instance of the controller FMU.
 
@@ -78,27 +164,32 @@ class ControllerFMU:
     """
 
     def __init__(self, path: str | Path, fmi_version: int, instance_name: str = "controller") -> None:
-        from fmpy import extract, read_model_description
-
         self.path = Path(path)
+        self._key = None
         if not self.path.is_file():
             raise FMUError(f"controller FMU not found: {self.path} (build it with `python -m fmu_controller build --out DIR`)")
-        self.md = read_model_description(str(self.path))
-        if str(self.md.fmiVersion)[0] != str(fmi_version):
-            raise FMUError(f"{self.path} is an FMI {self.md.fmiVersion} FMU, but FMI {fmi_version} was requested")
-        self.fmi_version = fmi_version
-        self._unzip = extract(str(self.path))
-        cs = self.md.coSimulation
-        if cs is None:
-            raise FMUError(f"{self.path} has no co-simulation interface")
-        kw = dict(guid=self.md.guid, unzipDirectory=self._unzip, modelIdentifier=cs.modelIdentifier,
-                  instanceName=instance_name)
-        if fmi_version == 2:
-            from fmpy.fmi2 import FMU2Slave
-            self.fmu = FMU2Slave(**kw)
-        else:
-            from fmpy.fmi3 import FMU3Slave
-            self.fmu = FMU3Slave(**kw)
+        self._key, unpacked = _acquire_unpacked(self.path)
+        try:
+            #: fmpy's model description, shared by the instances of this file (read it, do not change it)
+            self.md = unpacked.md
+            if str(self.md.fmiVersion)[0] != str(fmi_version):
+                raise FMUError(f"{self.path} is an FMI {self.md.fmiVersion} FMU, but FMI {fmi_version} was requested")
+            self.fmi_version = fmi_version
+            self._unzip = unpacked.unzip
+            cs = self.md.coSimulation
+            if cs is None:
+                raise FMUError(f"{self.path} has no co-simulation interface")
+            kw = dict(guid=self.md.guid, unzipDirectory=self._unzip, modelIdentifier=cs.modelIdentifier,
+                      instanceName=instance_name)
+            if fmi_version == 2:
+                from fmpy.fmi2 import FMU2Slave
+                self.fmu = FMU2Slave(**kw)
+            else:
+                from fmpy.fmi3 import FMU3Slave
+                self.fmu = FMU3Slave(**kw)
+        except BaseException:
+            self._release()
+            raise
         # base name -> (type, causality, list of VRs in element order (FMI 2) or [vr] (FMI 3), n elements)
         self.vars: dict[str, dict[str, Any]] = {}
         for v in self.md.modelVariables:
@@ -152,8 +243,17 @@ class ControllerFMU:
         except Exception as exc:
             raise FMUError(f"exitInitializationMode failed (check the parameters; the FMU log says why): {exc}") from exc
 
+    def _release(self) -> None:
+        if self._key is not None:
+            _release_unpacked(self._key)
+            self._key = None
+
     def close(self) -> None:
-        """Terminate (from step mode only) and free the instance, remove the extracted files."""
+        """Terminate (from step mode only) and free the instance; release the extracted files.
+
+        The extracted files are shared by this process's instances of the same FMU file (the same
+        content); the last few unused ones are kept for the next instance and removed at exit.
+        """
         if self._instantiated:
             if self._stepping:
                 try:
@@ -165,7 +265,7 @@ class ControllerFMU:
             except Exception:
                 pass
             self._instantiated = False
-        shutil.rmtree(self._unzip, ignore_errors=True)
+        self._release()
 
     # ----------------------------------------------------------------- variables
     def size(self, name: str) -> int:
