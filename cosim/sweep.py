@@ -253,7 +253,8 @@ def _import_point_modules() -> None:
 
     A pool that forks its workers calls this first, so that the workers start with them: each
     worker would otherwise import them in its first point (about 0.2 s on the 2-core machine of
-    ``docs/cosim.md``, most of the start-up of a point).
+    ``docs/cosim.md``, most of the start-up of a point).  A thread pool calls it too: two
+    threads importing Exudyn at once failed with a partially initialized module.
     """
     import fmpy.fmi2  # noqa: F401
     import fmpy.fmi3  # noqa: F401
@@ -269,7 +270,7 @@ def _iter_pool(tasks: list[dict], files: dict, workers: int, kind: str) -> Itera
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    if kind == "processes" and mp.get_start_method() == "fork":
+    if kind == "threads" or mp.get_start_method() == "fork":
         _import_point_modules()
     pool = (cf.ProcessPoolExecutor if kind == "processes" else cf.ThreadPoolExecutor)(max_workers=max(1, workers))
     with pool:

@@ -163,6 +163,19 @@ def test_a_forking_pool_starts_its_workers_with_the_point_modules():
     assert out.splitlines() == ["False False False False", "True True True True"]
 
 
+def test_a_thread_pool_in_a_fresh_interpreter_runs_every_point(tmp_path):
+    """Two threads' first points imported Exudyn at once and failed with a partially initialized
+    module; the pool now imports it before its threads start."""
+    code = ("import sys\n"
+            "from cosim.sweep import run_sweep\n"
+            "rows = run_sweep('object-push', {'simulation.qd_max': [20.0, 21.0, 22.0]}, sys.argv[1],\n"
+            "                 overrides={'simulation.t_end': 0.005}, workers=2, scheduler='threads')\n"
+            "print(*(r['status'] for r in rows), *(r['failure'] for r in rows if r['failure']))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "out")], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    assert out.split() == ["ok", "ok", "ok"], out
+
+
 def test_resume_after_a_killed_study(tmp_path):
     st = small_study(tmp_path)
     out = tmp_path / "o"
