@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
+import threading
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -348,9 +350,10 @@ def load_robot(robot: str | Path, contact_frames: Sequence[str] | None = None,
         msg = str(exc)
         raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from exc
     _freeze(model)
-    if len(_MODELS) >= _MODELS_MAX:
-        _MODELS.pop(next(iter(_MODELS)))
-    _MODELS[key] = model
+    with _MODELS_LOCK:  # a thread pool's points load their scenarios at the same time
+        if len(_MODELS) >= _MODELS_MAX:
+            _MODELS.pop(next(iter(_MODELS)))
+        _MODELS[key] = model
     return model
 
 
@@ -358,6 +361,15 @@ def load_robot(robot: str | Path, contact_frames: Sequence[str] | None = None,
 #: frames) -> model; at most :data:`_MODELS_MAX`, the oldest dropped first.
 _MODELS: dict[tuple, RobotModel] = {}
 _MODELS_MAX = 32
+_MODELS_LOCK = threading.Lock()
+
+
+def _after_fork_in_child() -> None:
+    global _MODELS_LOCK
+    _MODELS_LOCK = threading.Lock()  # a fork while another thread held it must not deadlock the child
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def _freeze(model: RobotModel) -> None:
