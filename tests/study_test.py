@@ -153,14 +153,18 @@ def test_streamed_table_failures_are_rows_and_serial_equals_two_processes(tmp_pa
 
 def test_a_forking_pool_starts_its_workers_with_the_point_modules():
     """The parent imports the master, fmpy and Exudyn before a process pool forks: each worker
-    would otherwise import them in its first point (docs/cosim.md)."""
-    code = ("import sys, cosim.sweep as S\n"
+    would otherwise import them in its first point (docs/cosim.md).  A pool that does not fork
+    (the default start method is not ``fork`` everywhere) gains nothing from it and skips it."""
+    code = ("import multiprocessing as mp, sys, cosim.sweep as S\n"
             "mods = ('exudyn', 'fmpy.fmi2', 'fmpy.fmi3', 'cosim.master')\n"
             "print(*(m in sys.modules for m in mods))\n"
             "list(S._iter_pool([], {}, 2, 'processes'))\n"
-            "print(*(m in sys.modules for m in mods))\n")
+            "print(*(m in sys.modules for m in mods))\n"
+            "print(mp.get_start_method())\n")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-    assert out.splitlines() == ["False False False False", "True True True True"]
+    before, after, method = out.splitlines()
+    assert before == "False False False False"
+    assert after == " ".join([str(method == "fork")] * 4)
 
 
 def test_a_thread_pool_in_a_fresh_interpreter_runs_every_point(tmp_path):
