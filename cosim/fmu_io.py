@@ -153,6 +153,10 @@ _cleanup_pid: int | None = None  # the process that registered _remove_unpacked
 class ControllerFMU:
     """One instance of the controller FMU.
 
+    The instances of one FMU file (the same content) in a process share its model description
+    (:attr:`md`, read-only) and its extracted directory, so they share one loaded library: the
+    FMU allows many instances per process and keeps all state in its instances.
+
     Parameters
     ----------
     path
