@@ -33,10 +33,9 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 import re
-import threading
 import xml.etree.ElementTree as ET
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -350,26 +349,18 @@ def load_robot(robot: str | Path, contact_frames: Sequence[str] | None = None,
         msg = str(exc)
         raise ValueError(msg if msg.startswith(str(path)) else f"{path}: {msg}") from exc
     _freeze(model)
-    with _MODELS_LOCK:  # a thread pool's points load their scenarios at the same time
-        if len(_MODELS) >= _MODELS_MAX:
-            _MODELS.pop(next(iter(_MODELS)))
-        _MODELS[key] = model
+    # each of these is one C-level call of the OrderedDict, atomic for the threads of a pool that
+    # load their scenarios at once (two of them may each drop one model: a cache, no harm)
+    if len(_MODELS) >= _MODELS_MAX:
+        _MODELS.popitem(last=False)
+    _MODELS[key] = model
     return model
 
 
 #: Models loaded by :func:`load_robot`: (path as given, absolute path, SHA-1 of the file, contact
 #: frames) -> model; at most :data:`_MODELS_MAX`, the oldest dropped first.
-_MODELS: dict[tuple, RobotModel] = {}
+_MODELS: OrderedDict[tuple, RobotModel] = OrderedDict()
 _MODELS_MAX = 32
-_MODELS_LOCK = threading.Lock()
-
-
-def _after_fork_in_child() -> None:
-    global _MODELS_LOCK
-    _MODELS_LOCK = threading.Lock()  # a fork while another thread held it must not deadlock the child
-
-
-os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def _freeze(model: RobotModel) -> None:
