@@ -8,7 +8,6 @@ the FMU rejects (Ko = -5), whose own message must reach the JUnit error.
 from __future__ import annotations
 
 import json
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -16,24 +15,7 @@ from junitparser import Error, Failure, JUnitXml
 
 from cosim.citest import find_test_files, load_cases, run_tests
 from cosim.cli import main
-
-PUSH = textwrap.dedent("""\
-    name = "{name}"
-    robot = "two_arm_humanoid"
-    [simulation]
-    t_end = 0.2
-    record_interval = 0.002
-    [controller]
-    task = "position_only"
-    [references.f_int_ref]
-    kind = "constant"
-    value = 20.0
-    [disturbances.object_wrench]
-    kind = "step"
-    time = 0.05
-    index = [2]
-    after = [10.0]
-    """)
+from scenario_text import pushed_grasp
 
 HOLDS = """
 [[expect]]
@@ -64,7 +46,7 @@ max = 0.5
 def write(d: Path, name: str, expects: str, **extra: str) -> Path:
     d.mkdir(parents=True, exist_ok=True)
     p = d / f"{name}.toml"
-    text = PUSH.format(name=name)
+    text = pushed_grasp(name, t_end=0.2)
     for k, v in extra.items():
         text = text.replace(f"[{k}]\n", f"[{k}]\n{v}\n", 1)
     p.write_text(text + expects)

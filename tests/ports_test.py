@@ -27,29 +27,11 @@ from cosim import run_scenario
 from cosim.master import default_fmu_path
 from cosim.ports import PortError, check_ports, fmu_ports, port_differences
 from cosim.scenario import load_scenario
+from scenario_text import pushed_grasp
 
 ROOT = Path(__file__).resolve().parents[1]
 
-SCENARIO = textwrap.dedent("""\
-    name = "push-with-my-fmu"
-    robot = "two_arm_humanoid"
-    fmu = "{fmu}"
-    [simulation]
-    t_end = 0.3
-    record_interval = 0.002
-    [controller]
-    task = "position_only"
-    [references.f_int_ref]
-    kind = "constant"
-    value = 20.0
-    [disturbances.object_wrench]
-    kind = "step"
-    time = 0.05
-    index = [2]
-    after = [10.0]
-    [[expect]]
-    status = "ok"
-    """)
+STATUS_OK = "[[expect]]\nstatus = \"ok\"\n"
 
 BUILD = textwrap.dedent("""\
     import dataclasses, sys
@@ -135,7 +117,7 @@ def test_cosim_test_reports_the_ports_of_the_fmu_key(tmp_path):
     from cosim.citest import run_tests
 
     broken_copy(tmp_path / "broken.fmu")
-    (tmp_path / "t.toml").write_text(SCENARIO.format(fmu="broken.fmu"))
+    (tmp_path / "t.toml").write_text(pushed_grasp("push-with-my-fmu", t_end=0.3, fmu="broken.fmu", expect=STATUS_OK))
     rep = run_tests([tmp_path / "t.toml"], tmp_path / "out")
     assert rep.exit_code == 2
     (case,) = rep.cases
@@ -154,7 +136,7 @@ def test_an_fmu_with_other_gains_as_start_values(stiff_fmu, tmp_path):
     # the scenario names the FMU (relative to its file) and leaves Ko to the FMU's start value
     shutil.copy(stiff_fmu, tmp_path / "stiff.fmu")
     path = tmp_path / "push.toml"
-    path.write_text(SCENARIO.format(fmu="stiff.fmu"))
+    path.write_text(pushed_grasp("push-with-my-fmu", t_end=0.3, fmu="stiff.fmu", expect=STATUS_OK))
     mine = run_scenario(path, plots=False)
     builtin_400 = run_scenario(path, fmu=builtin_fmu(), plots=False,
                                overrides={"controller.Ko": [400, 400, 400, 5, 5, 5]})

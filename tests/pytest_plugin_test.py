@@ -6,10 +6,10 @@ The project: ``tests/test_plain.py`` (an ordinary test), ``tests/hold.cosim.toml
 """
 from __future__ import annotations
 
-import textwrap
 from pathlib import Path
 
 import pytest
+from scenario_text import pushed_grasp
 
 pytest_plugins = ("pytester",)
 
@@ -17,28 +17,17 @@ ROOT = Path(__file__).resolve().parents[1]
 #: the inner runs: no cache, no hypothesis plugin (it would import hypothesis again in every in-process run)
 OPTS = ("-p", "no:cacheprovider", "-p", "no:hypothesispytest")
 
-PUSH = textwrap.dedent("""\
-    name = "{name}"
-    robot = "two_arm_humanoid"
-    [simulation]
-    t_end = 0.1
-    record_interval = 0.002
-    [controller]
-    task = "position_only"
-    [references.f_int_ref]
-    kind = "constant"
-    value = 20.0
-    [disturbances.object_wrench]
-    kind = "step"
-    time = 0.02
-    index = [2]
-    after = [10.0]
-    [[expect]]
-    status = "ok"
-    [[expect]]
-    metric = "object_position_max_drift_m"
-    max = {drift}
-    """)
+EXPECT = """[[expect]]
+status = "ok"
+[[expect]]
+metric = "object_position_max_drift_m"
+max = {drift}
+"""
+
+
+def push(name: str, drift: float) -> str:
+    """The pushed grasp of 0.1 s (push at 20 ms), which holds, with a drift bound of ``drift`` [m]."""
+    return pushed_grasp(name, t_end=0.1, push_time=0.02, expect=EXPECT.format(drift=drift))
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +58,9 @@ def project(heavy_modules: str, pytester: pytest.Pytester, monkeypatch: pytest.M
     pytester.makepyprojecttoml('[tool.pytest.ini_options]\ntestpaths = ["tests"]\ncosim_paths = ["scenarios"]\n')
     (pytester.path / "tests").mkdir()
     (pytester.path / "tests" / "test_plain.py").write_text("def test_plain():\n    assert 1 + 1 == 2\n")
-    (pytester.path / "tests" / "hold.cosim.toml").write_text(PUSH.format(name="hold", drift=0.5))
+    (pytester.path / "tests" / "hold.cosim.toml").write_text(push("hold", 0.5))
     (pytester.path / "scenarios").mkdir()
-    (pytester.path / "scenarios" / "strict.toml").write_text(PUSH.format(name="strict", drift=1e-6))
+    (pytester.path / "scenarios" / "strict.toml").write_text(push("strict", 1e-6))
     (pytester.path / "scenarios" / "notes.toml").write_text('name = "notes"\n')
     return pytester
 
@@ -102,7 +91,7 @@ def test_named_paths_only_collect_what_is_named(project):
 
 def test_file_errors_are_collection_errors(project):
     (project.path / "scenarios" / "typo.toml").write_text(
-        PUSH.format(name="typo", drift=0.5).replace('metric = "object_position_max_drift_m"', 'metric = "drift"'))
+        push("typo", 0.5).replace('metric = "object_position_max_drift_m"', 'metric = "drift"'))
     r = project.runpytest(*OPTS)
     r.assert_outcomes(errors=1)
     text = r.stdout.str()
