@@ -30,7 +30,7 @@ from cosim.master import run_scenario
 from fmu_controller.model_description import model_identifier, scalar_names
 from fmu_controller.package import build_fmu, fmu_path
 from fmu_controller.variables import VARIABLES
-from fmu_helpers import C_SNAPSHOT, ROBOTS, _TMP, built_fmu
+from fmu_helpers import C_SNAPSHOT, ROBOTS, _TMP, built_fmu, replay_fmi3
 from robot_model.urdf import load_robot
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -208,40 +208,6 @@ def recording(tmp_path_factory):
     return d, f"{ROBOT}_fmi3"
 
 
-def _array_replay(d: Path, model: str, cols: list[str]) -> dict[str, np.ndarray]:
-    """The recording through the array FMU, FMU3Slave row by row (fmpy's simulate_fmu cannot
-    take FMI 3 array inputs of different sizes)."""
-    md, var, s = _slave(d / f"{model}.fmu", "arrays")
-    opt = read_ref_opt_file(str(d / f"{model}_ref.opt"))
-    inp = read_csv(d / f"{model}_in.csv")
-    start = json.loads((d / f"{model}_start.json").read_text())
-    setter = {"Float64": s.setFloat64, "Int32": s.setInt32, "Enumeration": s.setInt64, "Boolean": s.setBoolean}
-
-    def put(name, value):
-        setter[var[name].type]([var[name].valueReference], list(np.atleast_1d(value)))
-
-    rows = [inp[0]] + [inp[i] for i in range(2, len(inp), 2)]
-    out: dict[str, list] = {c: [] for c in cols}
-    s.instantiate()
-    s.enterInitializationMode(startTime=opt["StartTime"])
-    for name, value in start.items():
-        put(name, value)
-    for c in inp.dtype.names[1:]:
-        put(c, rows[0][c])
-    s.exitInitializationMode()
-    h, t0 = opt["StepSize"], opt["StartTime"]
-    for k, row in enumerate(rows):
-        for c in inp.dtype.names[1:]:
-            put(c, row[c])
-        s.doStep(currentCommunicationPoint=t0 + k * h, communicationStepSize=h)
-        for c in cols:
-            n = int(np.prod([int(x.start) for x in var[c].dimensions])) if var[c].dimensions else 1
-            out[c].append(s.getFloat64([var[c].valueReference], n))
-    s.terminate()
-    s.freeInstance()
-    return {c: np.array(v).reshape(len(rows), -1) for c, v in out.items()}
-
-
 def _scalar_columns(table: np.ndarray, robot) -> np.ndarray:
     """A recording with FMI 3 array columns as a table of the scalar names (``q`` -> ``q[1]`` ...)."""
     by_name = {v.name: v for v in VARIABLES}
@@ -278,7 +244,7 @@ def test_scalar_fmu_replays_the_array_fmus_recording(recording):
     got = res[1:]  # fmpy also samples after initialization (t0), which _ref.csv leaves out
     assert len(got) == len(ref) == int(round(T_END / opt["StepSize"])) + 1 == 161
     np.testing.assert_allclose(got["time"], ref["time"], rtol=0, atol=1e-12)
-    arrays = _array_replay(d, model, cols)
+    arrays = replay_fmi3(d, model, cols)  # row by row: simulate_fmu cannot take its array inputs
     worst = 0.0
     for c in cols:
         scalars = np.column_stack([got[n] for n in scalar_names(by_name[c], robot)])

@@ -193,3 +193,68 @@ def inputs_at(k: int, nq: int, nx: int, q0: np.ndarray) -> dict[str, np.ndarray]
 def c_double_array(values) -> ctypes.Array:
     vals = list(values)
     return (ctypes.c_double * len(vals))(*vals)
+
+
+def replay_fmi3(d: Path, model: str, cols: list[str], fmu: Path | None = None) -> dict[str, np.ndarray]:
+    """A ``--fmu-io`` recording in ``d`` replayed through fmpy's FMU3Slave, row by row.
+
+    fmpy 0.3.32's ``simulate_fmu`` cannot take FMI 3 array inputs of different sizes (its
+    ``Input`` stacks all Float64 inputs), so this sets ``{model}_start.json``'s parameters and
+    each row of ``{model}_in.csv`` itself before every ``doStep``, as the cross-check's
+    ``_ref.opt`` says (start time, step size).
+
+    Parameters
+    ----------
+    d
+        the recording's folder.
+    model
+        the recording's file stem (``{robot}_fmi3``).
+    cols
+        the outputs to read after every step.
+    fmu
+        the FMU to replay (default: the recorded one, ``{model}.fmu``).
+
+    Returns
+    -------
+    dict
+        per output, an array of one row per step (the rows of ``_ref.csv``).
+    """
+    import json
+
+    from fmpy.util import read_csv, read_ref_opt_file
+
+    fmu = d / f"{model}.fmu" if fmu is None else fmu
+    md = read_model_description(str(fmu))
+    var = {mv.name: mv for mv in md.modelVariables}
+    opt = read_ref_opt_file(str(d / f"{model}_ref.opt"))
+    inp = read_csv(d / f"{model}_in.csv")
+    start = json.loads((d / f"{model}_start.json").read_text())
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="replay")
+    setter = {"Float64": s.setFloat64, "Int32": s.setInt32, "Enumeration": s.setInt64, "Boolean": s.setBoolean}
+
+    def put(name, value):
+        setter[var[name].type]([var[name].valueReference], list(np.atleast_1d(value)))
+
+    # from t_1 on _in.csv has each time twice (the inputs of the step ending there, then of the one
+    # starting there): step k's inputs are row 0, then every second row
+    rows = [inp[0]] + [inp[i] for i in range(2, len(inp), 2)]
+    out: dict[str, list] = {c: [] for c in cols}
+    s.instantiate()
+    s.enterInitializationMode(startTime=opt["StartTime"])
+    for name, value in start.items():
+        put(name, value)
+    for c in inp.dtype.names[1:]:
+        put(c, rows[0][c])
+    s.exitInitializationMode()
+    h, t0 = opt["StepSize"], opt["StartTime"]
+    for k, row in enumerate(rows):
+        for c in inp.dtype.names[1:]:
+            put(c, row[c])
+        s.doStep(currentCommunicationPoint=t0 + k * h, communicationStepSize=h)
+        for c in cols:
+            n = int(np.prod([int(x.start) for x in var[c].dimensions])) if var[c].dimensions else 1
+            out[c].append(s.getFloat64([var[c].valueReference], n))
+    s.terminate()
+    s.freeInstance()
+    return {c: np.array(v).reshape(len(rows), -1) for c, v in out.items()}

@@ -23,6 +23,7 @@ from fmpy.util import read_csv, read_ref_opt_file
 
 from cosim.fmu_replay import FMUReplayWriter, write_ref_opt
 from cosim.master import run_scenario
+from fmu_helpers import replay_fmi3
 
 ROOT = Path(__file__).resolve().parents[1]
 ATOL = 1e-12
@@ -81,48 +82,6 @@ def _simulate_fmu(d: Path, model: str, cols: list[str], with_start: bool = True)
                         input=read_csv(d / f"{model}_in.csv"), start_values=start, output=cols)
 
 
-def _fmpy_fmi3_loop(d: Path, model: str, cols: list[str]) -> dict[str, np.ndarray]:
-    """FMI 3 replay through fmpy's FMU3Slave: the rows of ``_in.csv`` set before each doStep."""
-    from fmpy import extract
-    from fmpy.fmi3 import FMU3Slave
-
-    fmu = str(d / f"{model}.fmu")
-    md = read_model_description(fmu)
-    var = {mv.name: mv for mv in md.modelVariables}
-    opt = read_ref_opt_file(str(d / f"{model}_ref.opt"))
-    inp = read_csv(d / f"{model}_in.csv")
-    start = json.loads((d / f"{model}_start.json").read_text())
-    unzip = extract(fmu)
-    s = FMU3Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="replay")
-    setter = {"Float64": s.setFloat64, "Int32": s.setInt32, "Enumeration": s.setInt64, "Boolean": s.setBoolean}
-
-    def put(name, value):
-        vals = list(np.atleast_1d(value))
-        setter[var[name].type]([var[name].valueReference], vals)
-
-    rows = [inp[0]] + [inp[i] for i in range(2, len(inp), 2)]
-    out: dict[str, list] = {c: [] for c in cols}
-    s.instantiate()
-    s.enterInitializationMode(startTime=opt["StartTime"])
-    for name, value in start.items():
-        put(name, value)
-    for c in inp.dtype.names[1:]:
-        put(c, rows[0][c])
-    s.exitInitializationMode()
-    h, t0 = opt["StepSize"], opt["StartTime"]
-    for k, row in enumerate(rows):
-        for c in inp.dtype.names[1:]:
-            put(c, row[c])
-        s.doStep(currentCommunicationPoint=t0 + k * h, communicationStepSize=h)
-        for c in cols:
-            n = int(np.prod([int(x.start) for x in var[c].dimensions])) if var[c].dimensions else 1
-            out[c].append(s.getFloat64([var[c].valueReference], n))
-    s.terminate()
-    s.freeInstance()
-    return {c: np.squeeze(np.array(v)) for c, v in out.items()}
-
-
 def test_fmpy_reproduces_ref(replay):
     v, d, model, _ = replay
     ref = read_csv(d / f"{model}_ref.csv")
@@ -137,7 +96,7 @@ def test_fmpy_reproduces_ref(replay):
         # (fmpy.simulation.Input np.stack()s all Float64 inputs), so drive FMU3Slave row by row
         with pytest.raises(ValueError, match="same shape"):
             _simulate_fmu(d, model, cols)
-        got = _fmpy_fmi3_loop(d, model, cols)
+        got = replay_fmi3(d, model, cols)
     worst = 0.0
     for c in cols:
         np.testing.assert_allclose(np.squeeze(got[c]), ref[c], rtol=0, atol=ATOL, err_msg=c)
