@@ -243,8 +243,8 @@ def load_cases(path: str | Path, overrides: Mapping[str, Any] | None = None, fmu
     from .expect import check_criteria, parse_expect
     from .fmu_io import FMUError
     from .ports import check_ports
-    from .scenario import ScenarioError, load_scenario
-    from .study import load_study
+    from .scenario import ScenarioError, file_stem, load_scenario
+    from .study import format_params, load_study
 
     p = Path(path)
     cls = _classname(p)
@@ -256,10 +256,9 @@ def load_cases(path: str | Path, overrides: Mapping[str, Any] | None = None, fmu
             cases = []
             for pt in study.points():
                 sc = load_scenario(study.scenario, pt.overrides)
-                where = f"{p} (point {pt.index}: {', '.join(f'{k} = {v!r}' for k, v in pt.params.items())})"
+                where = f"{p} (point {pt.index}: {format_params(pt.params)})"
                 crit = list(sc.expect) + parse_expect(study.expect, where, sc.simulation, p.resolve().parent)
-                cases.append(TestCase(f"{p.stem.removesuffix('.cosim')}[{_fmt_params(pt.params)}]", p, cls, crit, sc,
-                                      study, pt))
+                cases.append(TestCase(f"{file_stem(p)}[{_fmt_params(pt.params)}]", p, cls, crit, sc, study, pt))
         else:
             sc = load_scenario(p, ov)
             cases = [TestCase(sc.name, p, cls, list(sc.expect), sc, overrides=ov)]
@@ -279,16 +278,15 @@ def load_cases(path: str | Path, overrides: Mapping[str, Any] | None = None, fmu
 
 def _out_names(files: Sequence[Path]) -> dict[Path, str]:
     """A folder name per test file: its stem, or its relative path where stems repeat."""
-    def stem(f: Path) -> str:
-        return f.stem.removesuffix(".cosim")
+    from .scenario import file_stem
 
     stems: dict[str, int] = {}
     for f in files:
-        stems[stem(f)] = stems.get(stem(f), 0) + 1
+        stems[file_stem(f)] = stems.get(file_stem(f), 0) + 1
     out = {}
     for f in files:
-        if stems[stem(f)] == 1:
-            out[f] = stem(f)
+        if stems[file_stem(f)] == 1:
+            out[f] = file_stem(f)
         else:
             try:
                 rel = f.resolve().relative_to(Path.cwd().resolve())

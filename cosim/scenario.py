@@ -46,6 +46,7 @@ __all__ = [
     "DISTURBANCE_SIGNALS",
     "builtin_scenarios",
     "scenario_path",
+    "file_stem",
     "load_scenario",
     "parse_override",
     "apply_overrides",
@@ -160,6 +161,12 @@ def scenario_path(name_or_path: str | Path) -> Path:
             "or a path to a .toml file"
         )
     return builtins[str(name_or_path)]
+
+
+def file_stem(path: str | Path) -> str:
+    """A scenario file's default name: its stem, without a ``.cosim`` part (``my.cosim.toml``, a
+    pytest item, is ``my``), as its ``name``, its ``cosim test`` case and its result folder."""
+    return Path(path).stem.removesuffix(".cosim")
 
 
 # ---------------------------------------------------------------- overrides
@@ -415,7 +422,7 @@ def validate(raw: dict[str, Any], source: str, base_dir: Path | None = None) -> 
     for key in raw:
         if key not in TOP_KEYS:
             raise ScenarioError(f"{where}: unknown key '{key}' (allowed: {', '.join(TOP_KEYS)})")
-    name = raw.get("name", Path(source).stem.removesuffix(".cosim"))  # my.cosim.toml (a pytest item): "my"
+    name = raw.get("name", file_stem(source))
     desc = raw.get("description", "")
     if not isinstance(name, str) or not isinstance(desc, str):
         raise ScenarioError(f"{where}: 'name' and 'description' must be strings")

@@ -47,7 +47,7 @@ import numpy as np
 from .scenario import ScenarioError, builtin_scenarios, load_scenario
 
 __all__ = ["StudyError", "Study", "StudyPoint", "DISTRIBUTIONS", "load_study", "study_from_grid", "point_id",
-           "study_points", "validate_study"]
+           "study_points", "validate_study", "format_params"]
 
 #: Distribution name -> (required keys, optional keys).
 DISTRIBUTIONS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
@@ -205,16 +205,17 @@ def validate_study(study: Study, validate: bool = True) -> Study:
             except StudyError:
                 raise
             except ScenarioError as exc:
-                raise StudyError(f"{where}: point {pt.index} ({_fmt(pt.params)}): {exc}") from None
+                raise StudyError(f"{where}: point {pt.index} ({format_params(pt.params)}): {exc}") from None
             try:
-                parse_expect(study.expect, f"{where} (point {pt.index}: {_fmt(pt.params)})", sc.simulation, base,
+                parse_expect(study.expect, f"{where} (point {pt.index}: {format_params(pt.params)})", sc.simulation, base,
                              windows=False)
             except ScenarioError as exc:
                 raise StudyError(str(exc)) from None
     return study
 
 
-def _fmt(params: Mapping[str, Any]) -> str:
+def format_params(params: Mapping[str, Any]) -> str:
+    """A point's swept values as its messages name it: ``controller.kP = 0.2, contacts.mu = 0.5``."""
     return ", ".join(f"{k} = {v!r}" for k, v in params.items())
 
 

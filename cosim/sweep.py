@@ -181,14 +181,10 @@ def _collect_files(study: Study, points: Sequence[StudyPoint], fmu: str | Path |
         return files, {pt.id: "fmu" for pt in points}
     for pt in points:
         sc = load_scenario(study.scenario, pt.overrides)
-        if sc.fmu is not None:  # the scenario file's own FMU (its `fmu` key)
-            key = f"fmu:file:{sc.fmu}"
-            path = Path(sc.fmu)
-        else:
-            key = f"fmu:{sc.robot}:{sc.robot_model.contact_frames}:{sc.fmi_version}"
-            path = None
+        own = sc.fmu is not None  # the scenario file's own FMU (its `fmu` key)
+        key = f"fmu:file:{sc.fmu}" if own else f"fmu:{sc.robot}:{sc.robot_model.contact_frames}:{sc.fmi_version}"
         if key not in files:
-            path = path if path is not None else default_fmu_path(sc.robot_model, sc.fmi_version)
+            path = Path(sc.fmu) if own else default_fmu_path(sc.robot_model, sc.fmi_version)
             files[key] = (path.name, path.read_bytes())
         fmu_of[pt.id] = key
     return files, fmu_of
