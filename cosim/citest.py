@@ -178,7 +178,7 @@ def find_test_files(paths: Sequence[str | Path]) -> tuple[list[Path], list[TestC
     (files, errors)
         The test files in order (each once), and error :class:`TestCase` objects.
     """
-    from .scenario import ScenarioError
+    from .scenario import ScenarioError, file_stem
 
     files: list[Path] = []
     errors: list[TestCase] = []
@@ -197,11 +197,11 @@ def find_test_files(paths: Sequence[str | Path]) -> tuple[list[Path], list[TestC
             try:
                 raw = _read_toml(q)
             except ScenarioError as exc:
-                errors.append(TestCase(q.stem, q, error=str(exc)))
+                errors.append(TestCase(file_stem(q), q, error=str(exc)))
                 continue
             if "expect" not in raw:
                 if named:
-                    errors.append(TestCase(q.stem, q, error=f"{q}: no [[expect]] tables: nothing to test"))
+                    errors.append(TestCase(file_stem(q), q, error=f"{q}: no [[expect]] tables: nothing to test"))
                 continue
             if q.resolve() not in {f.resolve() for f in files}:
                 files.append(q)
@@ -271,7 +271,7 @@ def load_cases(path: str | Path, overrides: Mapping[str, Any] | None = None, fmu
                 check_ports(c.fmu, c.scenario)
         return cases
     except (ScenarioError, FMUError) as exc:
-        return [TestCase(p.stem, p, cls, error=str(exc))]
+        return [TestCase(file_stem(p), p, cls, error=str(exc))]
 
 
 # ------------------------------------------------------------------------------ running

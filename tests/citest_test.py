@@ -69,6 +69,25 @@ def test_discovery(tmp_path):
     assert any("no-criteria.toml: no [[expect]] tables" in m for m in msgs)
 
 
+def test_a_cosim_toml_file_is_named_by_its_stem_whether_it_runs_or_errs(tmp_path):
+    """hold.cosim.toml (without a name key) is the case "hold" when it runs, and also when it is broken
+    TOML, has no criteria or a criterion that cannot be evaluated: a CI's test history keeps one name
+    per file (the error cases were "hold.cosim")."""
+    d = tmp_path / "t"
+    d.mkdir()
+    (d / "broken.cosim.toml").write_text("[[expect]\n")
+    (d / "empty.cosim.toml").write_text('robot = "two_arm_humanoid"\n')
+    (d / "late.cosim.toml").write_text(pushed_grasp("late", t_end=0.2, expect=HOLDS.replace("after = 0.1", "after = 0.3")))
+    files, errors = find_test_files([d / "broken.cosim.toml", d / "empty.cosim.toml", d / "late.cosim.toml"])
+    assert sorted(e.name for e in errors) == ["broken", "empty"]
+    (late,) = load_cases(files[0])
+    assert late.error is not None and "'expect[3].after'" in late.error
+    assert late.name == "late"
+    (d / "late.cosim.toml").write_text(HOLDS)  # no name key, no error: the scenario's default name
+    (ok,) = load_cases(d / "late.cosim.toml")
+    assert ok.error is None and ok.name == "late"
+
+
 def test_exit_codes_report_lines_and_junit(tmp_path, capsys):
     d = tmp_path / "tests"
     write(d, "holds", HOLDS)
